@@ -1,0 +1,1 @@
+//! horde-env (under construction)

@@ -1,0 +1,1 @@
+//! horde-lab (under construction)

@@ -1,0 +1,1 @@
+//! horde-mjcf (under construction)

@@ -1,0 +1,1 @@
+//! horde-nn (under construction)

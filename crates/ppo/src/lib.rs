@@ -1,0 +1,1 @@
+//! horde-ppo (under construction)
