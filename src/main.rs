@@ -7,6 +7,7 @@ mod cli;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+use std::sync::LazyLock;
 
 /// horde: batched MuJoCo-compatible physics and PPO for robot learning.
 #[derive(Parser)]
@@ -66,6 +67,7 @@ enum BenchCommand {
 }
 
 fn main() -> ExitCode {
+    LazyLock::force(&cli::START);
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(ModelCommand::Info(a)) => cli::model::run_info(a),

@@ -1,7 +1,226 @@
-/// Arguments (not implemented yet).
-#[derive(clap::Args)]
-pub struct Args {}
+//! `horde bench physics`: physics steps per second vs number of worlds,
+//! all worlds stepped by the batched engine with random controls.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+use anyhow::Context;
+use horde_physics::count::flops_per_step;
+use horde_physics::{simd, step_batch_with, Block, Data, F32x16, F64x8, Model, Real};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Float precision of the engine.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// f32 lanes (F32x16)
+    F32,
+    /// f64 lanes (F64x8)
+    F64,
+}
+
+/// Physics steps per second vs number of worlds.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// MJCF model.
+    #[arg(long, default_value = "assets/models/cartpole.xml")]
+    pub model: PathBuf,
+    /// Comma-separated numbers of worlds.
+    #[arg(long, value_delimiter = ',', default_value = "16,256,4096,65536")]
+    pub num_envs: Vec<usize>,
+    /// Timed physics steps of every world per size.
+    #[arg(long, default_value_t = 1000)]
+    pub steps: usize,
+    /// Untimed steps of every world before timing.
+    #[arg(long, default_value_t = 50)]
+    pub warmup: usize,
+    /// Engine precision.
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: Precision,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Seed of the random controls.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One measured size.
+#[derive(Debug, serde::Serialize)]
+pub struct Row {
+    /// Number of worlds.
+    pub num_envs: usize,
+    /// Timed steps of every world.
+    pub steps: usize,
+    /// Wall seconds of the timed steps.
+    pub seconds: f64,
+    /// Physics steps (worlds x steps) per second.
+    pub steps_per_sec: f64,
+    /// Nanoseconds per physics step (all threads together).
+    pub ns_per_step: f64,
+    /// Achieved GFLOP/s (flops_per_step x steps_per_sec).
+    pub gflops: f64,
+    /// CPU seconds (all threads, user + system) of the timed steps, from
+    /// /proc/self/stat (10 ms resolution; absent off Linux).
+    pub cpu_seconds: Option<f64>,
+    /// Physics steps per CPU second: the throughput per fully used core,
+    /// insensitive to other processes sharing the machine.
+    pub steps_per_cpu_sec: Option<f64>,
+    /// Worlds that diverged.
+    pub diverged: usize,
+}
+
+/// The whole benchmark.
+#[derive(Debug, serde::Serialize)]
+pub struct Report {
+    /// Model file.
+    pub model: String,
+    /// `f32` or `f64`.
+    pub precision: String,
+    /// Lane type of the engine.
+    pub lanes: String,
+    /// Instruction set the kernels run with.
+    pub isa: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// Floating-point operations of one physics step of one world (counted).
+    pub flops_per_step: u64,
+    /// Controls: what the worlds are driven with.
+    pub controls: String,
+    /// One row per size.
+    pub rows: Vec<Row>,
+}
+
+/// Steps of random controls generated per world (before timing) and cycled.
+const CTRL_PERIOD: usize = 64;
+
+fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
+    let mut d = Data::<R>::new(m, n)?;
+    let nu = m.nu;
+    let nblock = d.blocks.len();
+    let period = CTRL_PERIOD.min(args.steps.max(args.warmup).max(1));
+    // table[block][t][actuator], uniform in 1.5 x ctrlrange (or [-1.5, 1.5])
+    let root = horde_rng::Key::from_seed(args.seed);
+    let table: Vec<Vec<R>> = (0..nblock)
+        .map(|bi| {
+            let keys: Vec<horde_rng::Key> = (0..R::LANES)
+                .map(|l| root.fold_in((bi * R::LANES + l) as u64))
+                .collect();
+            (0..period * nu)
+                .map(|k| {
+                    let a = k % nu;
+                    let (lo, hi) = if m.actuator_ctrllimited[a] {
+                        let [lo, hi] = m.actuator_ctrlrange[a];
+                        (1.5 * lo, 1.5 * hi)
+                    } else {
+                        (-1.5, 1.5)
+                    };
+                    R::from_f64_lanes(|l| keys[l].uniform_range(k as u64, lo, hi))
+                })
+                .collect()
+        })
+        .collect();
+    let ctrl = |bi: usize, s: usize, b: &mut Block<R>| {
+        let t = s % period;
+        b.ctrl.copy_from_slice(&table[bi][t * nu..(t + 1) * nu]);
+    };
+    if args.warmup > 0 {
+        step_batch_with(m, &mut d, args.warmup, &ctrl);
+    }
+    let c0 = cpu_seconds();
+    let t0 = Instant::now();
+    let rep = step_batch_with(m, &mut d, args.steps, &ctrl);
+    let seconds = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, cpu_seconds()) {
+        (Some(a), Some(b)) if b > a => Some(b - a),
+        _ => None,
+    };
+    let total = (n * args.steps) as f64;
+    Ok(Row {
+        num_envs: n,
+        steps: args.steps,
+        seconds,
+        steps_per_sec: total / seconds,
+        ns_per_step: seconds * 1e9 / total,
+        gflops: 0.0,
+        cpu_seconds: cpu,
+        steps_per_cpu_sec: cpu.map(|c| total / c),
+        diverged: rep.diverged,
+    })
+}
+
+/// User + system CPU seconds of this process (all threads) from
+/// /proc/self/stat, in clock ticks of 1/100 s (Linux's fixed USER_HZ).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the parenthesised command name; utime and stime are the
+    // 14th and 15th fields of the whole line
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.num_envs.contains(&0) {
+        anyhow::bail!("--num-envs entries must be at least 1");
+    }
+    if args.steps == 0 {
+        anyhow::bail!("--steps must be at least 1");
+    }
+    let model = horde_mjcf::load_file(&args.model)
+        .with_context(|| format!("cannot compile model {}", args.model.display()))?;
+    let flops = flops_per_step(&model).context("model not supported by the engine")?;
+    let pool = super::thread_pool(args.threads)?;
+    let mut rows = vec![];
+    for &n in &args.num_envs {
+        let mut row = pool.install(|| match args.precision {
+            Precision::F32 => bench::<F32x16>(&model, n, &args),
+            Precision::F64 => bench::<F64x8>(&model, n, &args),
+        })?;
+        row.gflops = flops as f64 * row.steps_per_sec * 1e-9;
+        rows.push(row);
+    }
+    let (precision, lanes) = match args.precision {
+        Precision::F32 => ("f32", F32x16::NAME),
+        Precision::F64 => ("f64", F64x8::NAME),
+    };
+    let report = Report {
+        model: args.model.display().to_string(),
+        precision: precision.into(),
+        lanes: lanes.into(),
+        isa: simd::detect().as_str().into(),
+        threads: pool.current_num_threads(),
+        flops_per_step: flops,
+        controls: format!(
+            "uniform in 1.5 x ctrlrange from horde_rng keys (seed {}, one per world), \
+             {CTRL_PERIOD} steps per world generated before timing and cycled",
+            args.seed
+        ),
+        rows,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{} {} ({}, {}), {} threads, {} FLOPs per step",
+            report.model, report.precision, report.lanes, report.isa, report.threads, flops
+        );
+        println!(
+            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14}",
+            "num_envs", "steps", "seconds", "steps/s", "ns/step", "GFLOP/s", "steps/cpu-s"
+        );
+        for r in &report.rows {
+            let per_cpu = r
+                .steps_per_cpu_sec
+                .map_or("-".to_string(), |x| format!("{x:.0}"));
+            println!(
+                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14}",
+                r.num_envs, r.steps, r.seconds, r.steps_per_sec, r.ns_per_step, r.gflops, per_cpu
+            );
+        }
+    }
+    Ok(())
 }

@@ -1,7 +1,141 @@
-/// Arguments (not implemented yet).
-#[derive(clap::Args)]
-pub struct Args {}
+//! `horde sweep`: the throughput of whole PPO iterations (rollout + GAE +
+//! update) at each num_envs, the peak, and where throughput stops growing or
+//! falls (the wall-clock cliff) on this machine. The points are timed in
+//! interleaved rounds, so that load from other processes is spread over all
+//! of them.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+use anyhow::{Context, Result};
+use horde_lab::experiments::{self, SweepMeasurement, SweepStage};
+use horde_lab::sweep_analysis::SweepReport;
+use horde_ppo::PpoConfig;
+use std::path::PathBuf;
+
+/// Arguments of `horde sweep`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Task to train.
+    #[arg(long, default_value = "cartpole")]
+    pub task: String,
+    /// Comma-separated num_envs values to measure.
+    #[arg(long, value_delimiter = ',', default_value = "16,64,256,1024,4096")]
+    pub num_envs: Vec<usize>,
+    /// Untimed warm-up iterations per num_envs.
+    #[arg(long, default_value_t = 1)]
+    pub warmup: usize,
+    /// Timed iterations per num_envs, taken in interleaved rounds (the median
+    /// is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Rollout length per iteration [default: 128, or the --config file's].
+    #[arg(long)]
+    pub num_steps: Option<usize>,
+    /// TOML file with PPO hyperparameters (as for `horde train --config`);
+    /// num_envs and total_steps are set by the sweep.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Write the report (rows, analysis, how it was measured) as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw throughput vs num_envs (log x axis) as an SVG file.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print only the table and the summary (no progress on stderr).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The base config of a sweep or tradeoff: defaults, then the --config file,
+/// then the task and num_steps flags.
+pub fn base_config(
+    config: Option<&std::path::Path>,
+    task: &str,
+    num_steps: Option<usize>,
+) -> Result<PpoConfig> {
+    let mut c = match config {
+        Some(p) => PpoConfig::from_toml_file(p)?,
+        None => PpoConfig::default(),
+    };
+    c.task = task.to_string();
+    if let Some(t) = num_steps {
+        c.num_steps = t;
+    }
+    Ok(c)
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let base = base_config(args.config.as_deref(), &args.task, args.num_steps)?;
+    // Every point is validated before any is measured.
+    experiments::plan_sweep(&base, &args.num_envs, args.warmup, args.repeats)?;
+    let pool = super::thread_pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    let quiet = args.quiet;
+    if !quiet {
+        eprintln!(
+            "warming up {} trainers ({} iteration{} each), then {} interleaved rounds of one timed iteration per num_envs",
+            args.num_envs.len(),
+            args.warmup,
+            if args.warmup == 1 { "" } else { "s" },
+            args.repeats
+        );
+    }
+    let measured: Vec<SweepMeasurement> = pool.install(|| {
+        experiments::sweep(
+            &base,
+            &args.num_envs,
+            args.warmup,
+            args.repeats,
+            &mut |stage| {
+                if quiet {
+                    return;
+                }
+                match stage {
+                    SweepStage::WarmedUp { num_envs } => {
+                        eprintln!("  num_envs {num_envs:>6}: warmed up")
+                    }
+                    SweepStage::Round { done, of } => eprintln!("  round {done}/{of} timed"),
+                }
+            },
+        )
+    })?;
+    let device = experiments::local_device();
+    let meta = serde_json::json!({
+        "horde_version": env!("CARGO_PKG_VERSION"),
+        "device": device,
+        "threads": threads,
+        "warmup": args.warmup,
+        "repeats": args.repeats,
+        "num_steps": base.num_steps,
+        "measured_at": horde_lab::wallclock::utc_now_rfc3339(),
+        "what": "median seconds of whole PPO iterations (rollout + GAE + update), warm-up excluded, \
+                 timed in interleaved rounds (one iteration per num_envs per round)",
+        "base_config": base,
+        "base_config_note": "num_envs and total_steps are set per point",
+        "measurements": measured,
+    });
+    let rows: Vec<_> = measured.iter().map(SweepMeasurement::row).collect();
+    let report = SweepReport::new(&base.task, meta, &rows)?;
+    print!("{}", report.table());
+    println!("{}", report.analysis.summary());
+    println!(
+        "({} on {device}, {threads} threads, median of {} interleaved timed iterations after {} warm-up)",
+        base.task, args.repeats, args.warmup
+    );
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&report)? + "\n";
+        horde_lab::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        let subtitle = format!(
+            "{} · {device} · {threads} threads · median of {} iterations",
+            base.task, args.repeats
+        );
+        let svg = report.svg(Some(&subtitle))?;
+        horde_lab::write_atomic(path, svg.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }

@@ -1,7 +1,136 @@
-/// Arguments (not implemented yet).
-#[derive(clap::Args)]
-pub struct Args {}
+//! `horde tradeoff`: full training runs at the same env-step budget for each
+//! num_envs. More envs buy more data per second, but the same budget then
+//! buys fewer gradient updates; the eval return says which wins.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+use anyhow::{Context, Result};
+use horde_lab::experiments::{self, TradeoffRun};
+use horde_lab::sweep_analysis::{fmt_rate, TradeoffReport};
+use std::io::Write as _;
+use std::path::PathBuf;
+
+/// Arguments of `horde tradeoff`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Task to train.
+    #[arg(long, default_value = "cartpole")]
+    pub task: String,
+    /// Comma-separated num_envs values, one training run each.
+    #[arg(long, value_delimiter = ',', default_value = "16,64,256,1024")]
+    pub num_envs: Vec<usize>,
+    /// Env-step budget of every run (whole iterations only: a run takes
+    /// total_steps / (num_envs * num_steps) iterations).
+    #[arg(long, default_value_t = 300_000)]
+    pub total_steps: usize,
+    /// Seed of every run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Rollout length per iteration [default: 128, or the --config file's].
+    #[arg(long)]
+    pub num_steps: Option<usize>,
+    /// Envs of the deterministic evaluation [default: 64].
+    #[arg(long)]
+    pub eval_envs: Option<usize>,
+    /// Control steps of the deterministic evaluation [default: 500].
+    #[arg(long)]
+    pub eval_steps: Option<usize>,
+    /// TOML file with PPO hyperparameters (as for `horde train --config`);
+    /// the flags above override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Worker threads (results do not depend on it) [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Write the report (rows and per-run details) as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw eval return and throughput vs num_envs as an SVG file.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print only the table (no progress on stderr).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
+    base.total_steps = args.total_steps;
+    base.seed = args.seed;
+    if let Some(e) = args.eval_envs {
+        base.eval_envs = e;
+    }
+    if let Some(e) = args.eval_steps {
+        base.eval_steps = e;
+    }
+    // Every run is validated before any is trained: a budget smaller than one
+    // iteration at some num_envs is rejected here, naming that num_envs.
+    experiments::plan_tradeoff(&base, &args.num_envs)?;
+    let pool = super::thread_pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    let runs: Vec<TradeoffRun> = pool.install(|| {
+        let mut out = Vec::new();
+        for &n in &args.num_envs {
+            if !args.quiet {
+                eprint!(
+                    "num_envs {n:>6}: training {} iterations of {} env steps ... ",
+                    args.total_steps / (n * base.num_steps),
+                    n * base.num_steps
+                );
+                let _ = std::io::stderr().flush();
+            }
+            let r = experiments::train_at(&base, n)?;
+            if !args.quiet {
+                eprintln!(
+                    "eval return {:.1}, {} env-steps/s, {:.1} s",
+                    r.eval_return,
+                    fmt_rate(r.env_steps_per_sec),
+                    r.wall_s
+                );
+            }
+            out.push(r);
+        }
+        anyhow::Ok(out)
+    })?;
+    let device = experiments::local_device();
+    let notes = experiments::budget_notes(&runs, args.total_steps);
+    let meta = serde_json::json!({
+        "horde_version": env!("CARGO_PKG_VERSION"),
+        "device": device,
+        "threads": threads,
+        "measured_at": horde_lab::wallclock::utc_now_rfc3339(),
+        "what": "one training run per num_envs at the same env-step budget and seed; \
+                 gradient_updates = iterations x update_epochs x num_minibatches; \
+                 eval return = mean return of the deterministic evaluation",
+        "base_config": base,
+        "base_config_note": "num_envs is set per run",
+        "runs": runs,
+        "notes": notes,
+    });
+    let rows: Vec<_> = runs.iter().map(TradeoffRun::row).collect();
+    let report = TradeoffReport::new(
+        &base.task,
+        args.total_steps as u64,
+        args.seed,
+        None,
+        meta,
+        &rows,
+    )?;
+    print!("{}", report.table());
+    for n in &notes {
+        println!("note: {n}");
+    }
+    println!(
+        "({} on {device}, {threads} threads, seed {}; gradient updates = iterations x {} epochs x {} minibatches)",
+        base.task, args.seed, base.update_epochs, base.num_minibatches
+    );
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&report)? + "\n";
+        horde_lab::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        let svg = report.svg(None)?;
+        horde_lab::write_atomic(path, svg.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }

@@ -1,7 +1,191 @@
-/// Arguments (not implemented yet).
-#[derive(clap::Args)]
-pub struct Args {}
+//! `horde wallclock`: measures the default training run end to end on this
+//! machine (this very binary launched as `horde train --quiet --json <tmp>`,
+//! wall time from launch to exit), upserts this machine's tier in
+//! `wallclock.csv` as `measured`, keeps every other tier as it was (GPU tiers
+//! stay `pending` until measured on such hardware, never estimated), and
+//! rewrites the README table between its markers.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+use anyhow::{bail, Context, Result};
+use horde_lab::wallclock::{replace_marked_section, utc_now_rfc3339, WallclockRow, WallclockTable};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+/// The README markers the table is spliced between.
+pub const BEGIN_MARKER: &str = "<!-- wallclock:begin -->";
+/// See [`BEGIN_MARKER`].
+pub const END_MARKER: &str = "<!-- wallclock:end -->";
+
+/// Tiers a new `wallclock.csv` starts with, as `pending` (no number).
+pub const PENDING_TIERS: [(&str, &str); 2] = [
+    ("gpu-1x", "1 datacenter GPU (e.g. NVIDIA H100)"),
+    ("gpu-8x", "8 datacenter GPUs (e.g. 8x NVIDIA H100)"),
+];
+
+/// Arguments of `horde wallclock`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The table to update (created if missing, with the GPU tiers pending).
+    #[arg(long, default_value = "wallclock.csv")]
+    pub csv: PathBuf,
+    /// The README whose table (between `<!-- wallclock:begin -->` and
+    /// `<!-- wallclock:end -->`) is rewritten.
+    #[arg(long, default_value = "README.md")]
+    pub readme: PathBuf,
+    /// Do not touch any README.
+    #[arg(long)]
+    pub no_readme: bool,
+    /// The tier this machine's measurement is filed under.
+    #[arg(long, default_value = "cpu-local")]
+    pub tier: String,
+    /// Extra arguments for the measured `horde train` run, whitespace
+    /// separated (for tests: a tiny budget). The row then no longer measures
+    /// the default run.
+    #[arg(long, hide = true, allow_hyphen_values = true)]
+    pub train_args: Option<String>,
+}
+
+/// What one measured training run gave.
+struct Measured {
+    wall_s: f64,
+    eval_return: Option<f64>,
+}
+
+/// Launches `exe train --quiet --json <tmp> [extra...]` and times it from
+/// launch to exit. A failing run is an error carrying its output.
+fn measure(exe: &Path, extra: &[String]) -> Result<Measured> {
+    let tmp = std::env::temp_dir().join(format!(
+        "horde-wallclock-{}-{}.json",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos())
+    ));
+    let mut cmd = Command::new(exe);
+    cmd.arg("train")
+        .arg("--quiet")
+        .arg("--json")
+        .arg(&tmp)
+        .args(extra)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let start = Instant::now();
+    let out = cmd
+        .output()
+        .with_context(|| format!("launching {}", exe.display()))?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let json = std::fs::read_to_string(&tmp);
+    let _ = std::fs::remove_file(&tmp);
+    if !out.status.success() {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let detail = if stderr.trim().is_empty() {
+            stdout.trim().to_string()
+        } else {
+            stderr.trim().to_string()
+        };
+        bail!(
+            "the training run `{} train --quiet --json <tmp>{}` failed ({}); nothing was written{}",
+            exe.display(),
+            extra.iter().map(|a| format!(" {a}")).collect::<String>(),
+            out.status,
+            if detail.is_empty() {
+                String::new()
+            } else {
+                format!(":\n{detail}")
+            }
+        );
+    }
+    let json = json.context("the training run exited successfully but wrote no --json file")?;
+    let v: serde_json::Value =
+        serde_json::from_str(&json).context("the training run's --json file is not JSON")?;
+    Ok(Measured {
+        wall_s,
+        eval_return: v.get("eval_return").and_then(serde_json::Value::as_f64),
+    })
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if args.tier.trim().is_empty() || args.tier.contains([',', '"', '\n']) {
+        bail!(
+            "--tier {:?}: a tier name must be non-empty, without commas, quotes or newlines",
+            args.tier
+        );
+    }
+    // Everything that could fail is checked before the (long) measurement.
+    let existed = args.csv.exists();
+    let mut table = WallclockTable::read_or_empty(&args.csv)?;
+    if !existed {
+        for (tier, device) in PENDING_TIERS {
+            table.ensure_pending(tier, device);
+        }
+    }
+    let readme = if args.no_readme {
+        None
+    } else {
+        let text = std::fs::read_to_string(&args.readme).with_context(|| {
+            format!(
+                "reading {} (pass --readme PATH, or --no-readme)",
+                args.readme.display()
+            )
+        })?;
+        replace_marked_section(&text, BEGIN_MARKER, END_MARKER, "")
+            .with_context(|| format!("{}", args.readme.display()))?;
+        Some(text)
+    };
+    let extra: Vec<String> = args
+        .train_args
+        .as_deref()
+        .unwrap_or("")
+        .split_whitespace()
+        .map(str::to_string)
+        .collect();
+    if !extra.is_empty() {
+        eprintln!(
+            "warning: --train-args {:?}: this row will not measure the default training run",
+            extra.join(" ")
+        );
+    }
+    let exe = std::env::current_exe().context("locating the horde binary")?;
+    let device = horde_lab::experiments::local_device();
+    eprintln!(
+        "measuring `{} train --quiet` end to end on {device} ...",
+        exe.display()
+    );
+    let m = measure(&exe, &extra)?;
+    let row = WallclockRow::measured(
+        &args.tier,
+        &device,
+        m.wall_s,
+        &utc_now_rfc3339(),
+        env!("CARGO_PKG_VERSION"),
+    );
+    table.upsert(row)?;
+    let new_readme = readme
+        .map(|text| replace_marked_section(&text, BEGIN_MARKER, END_MARKER, &table.to_markdown()))
+        .transpose()?;
+    table.write(&args.csv)?;
+    if let Some(text) = new_readme {
+        horde_lab::write_atomic(&args.readme, text.as_bytes())
+            .with_context(|| format!("writing {}", args.readme.display()))?;
+    }
+    println!(
+        "tier {}: {:.1} s wall, launch to exit{} on {device}",
+        args.tier,
+        m.wall_s,
+        m.eval_return
+            .map(|r| format!(" (eval return {r:.1})"))
+            .unwrap_or_default()
+    );
+    println!(
+        "updated {}{}",
+        args.csv.display(),
+        if args.no_readme {
+            String::new()
+        } else {
+            format!(" and the table in {}", args.readme.display())
+        }
+    );
+    Ok(())
 }

@@ -1,1 +1,290 @@
-//! horde-env (under construction)
+//! Batched environments on the batched physics engine, with autoreset, in the
+//! shape Brax and PureJaxRL give JAX users.
+//!
+//! - [`make`] builds a [`BatchEnv`] of a registered task ([`task_names`]):
+//!   `num_envs` worlds stepped together, each with its own episode, its own
+//!   random stream and its own autoreset.
+//! - [`BatchEnv::step`] applies the actions, runs the task's physics steps,
+//!   computes observations, rewards and terminations, resets the envs whose
+//!   episode ended (as Brax's `AutoResetWrapper`) and returns a [`StepView`]
+//!   into preallocated buffers: no allocation in the hot loop. The final
+//!   observation of an ended episode is kept ([`StepView::final_obs`]) so the
+//!   learner can bootstrap a truncated episode from V(real next state).
+//! - Randomness is explicit ([`Key`], Threefry-2x32): env `i`'s `e`-th episode
+//!   draws its initial state from `key.fold_in(i).fold_in(e)` (see
+//!   [`episode`]), so results are bitwise identical for any thread count and
+//!   any chunking.
+//! - A task ([`Task`]) is an MJCF model plus observation, reward, termination
+//!   and reset functions, written once, generic over the physics number type,
+//!   and run on SIMD lanes ([`Precision::F32`], the default) or on `f64`
+//!   lanes ([`Precision::F64`]). Adding a task is one file in `src/tasks/`
+//!   plus one line in its registry.
+//!
+//! The step runs in the rayon pool the caller installed, in fixed-size chunks
+//! of SIMD blocks whose size does not depend on the thread count.
+
+pub mod episode;
+pub mod random;
+pub mod task;
+pub mod tasks;
+pub mod timing;
+mod vec_env;
+
+pub use horde_rng::Key;
+pub use task::Task;
+pub use vec_env::VecEnv;
+
+/// The number type the physics runs in. Observations, rewards and actions
+/// cross the [`BatchEnv`] boundary as `f32` whatever the precision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// `f32` SIMD lanes (16 worlds per block). The default.
+    #[default]
+    F32,
+    /// `f64` SIMD lanes (8 worlds per block).
+    F64,
+}
+
+impl std::str::FromStr for Precision {
+    type Err = EnvError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "f32" | "F32" => Ok(Precision::F32),
+            "f64" | "F64" => Ok(Precision::F64),
+            _ => Err(EnvError::UnknownPrecision(s.to_string())),
+        }
+    }
+}
+
+/// Options for building a batched env.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EnvConfig {
+    /// Number of environments stepped together (at least 1).
+    pub num_envs: usize,
+    /// Physics precision (default [`Precision::F32`]).
+    pub precision: Precision,
+}
+
+impl EnvConfig {
+    /// `num_envs` envs in the default precision.
+    pub fn new(num_envs: usize) -> Self {
+        EnvConfig {
+            num_envs,
+            precision: Precision::default(),
+        }
+    }
+}
+
+/// Errors building or driving a batched env.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The task name is not registered.
+    #[error("unknown task {0:?} (known tasks: {known})", known = task_names().join(", "))]
+    UnknownTask(String),
+    /// The precision name is neither `f32` nor `f64`.
+    #[error("unknown precision {0:?} (expected f32 or f64)")]
+    UnknownPrecision(String),
+    /// `num_envs` was 0.
+    #[error("num_envs must be at least 1, got {0}")]
+    ZeroEnvs(usize),
+    /// The action slice has the wrong length.
+    #[error("expected {expected} actions (num_envs * act_dim), got {got}")]
+    ActionLen {
+        /// num_envs * act_dim
+        expected: usize,
+        /// the length given
+        got: usize,
+    },
+    /// The task's MJCF model failed to compile.
+    #[error("task {task}: compiling its MJCF model failed")]
+    Mjcf {
+        /// the task
+        task: &'static str,
+        /// the compiler's error
+        #[source]
+        source: horde_mjcf::MjcfError,
+    },
+    /// The compiled model does not fit the task (wrong sizes).
+    #[error("task {task}: model does not fit the task: {msg}")]
+    ModelMismatch {
+        /// the task
+        task: &'static str,
+        /// what is wrong
+        msg: String,
+    },
+    /// A snapshot does not fit this env.
+    #[error("cannot restore env snapshot: {0}")]
+    Snapshot(String),
+    /// The physics engine rejected the model.
+    #[error("task {task}: the physics engine rejected the model")]
+    Physics {
+        /// the task
+        task: &'static str,
+        /// the engine's error
+        #[source]
+        source: horde_physics::PhysicsError,
+    },
+}
+
+/// What one batched step returns: views into the env's own preallocated
+/// buffers (no allocation). Env-major layouts: env `i`'s observation is
+/// `obs[i * obs_dim..(i + 1) * obs_dim]`.
+#[derive(Clone, Copy, Debug)]
+pub struct StepView<'a> {
+    /// Observation after autoreset `[num_envs * obs_dim]`: where an episode
+    /// ended this step, the first observation of the new episode.
+    pub obs: &'a [f32],
+    /// Reward of the step `[num_envs]`.
+    pub reward: &'a [f32],
+    /// The task's failure condition holds after the step `[num_envs]`: no
+    /// value bootstrap. A world that diverged (NaN/inf) also ends as
+    /// terminated.
+    pub terminated: &'a [bool],
+    /// The time limit was reached and the episode did not terminate
+    /// `[num_envs]`: bootstrap from V(`final_obs`).
+    pub truncated: &'a [bool],
+    /// The real next observation of the step, before any autoreset
+    /// `[num_envs * obs_dim]`; equal to `obs` where the episode did not end.
+    /// For a diverged world (whose real next state is not finite) it is the
+    /// first observation of the new episode.
+    pub final_obs: &'a [f32],
+    /// Where `terminated || truncated`: the finished episode's return (sum of
+    /// rewards, this step's included); else 0. `[num_envs]`
+    pub episode_return: &'a [f32],
+    /// Where `terminated || truncated`: the finished episode's length in
+    /// control steps, this step included; else 0. `[num_envs]`
+    pub episode_length: &'a [u32],
+}
+
+/// N environments of one task stepped as one batch.
+pub trait BatchEnv: Send {
+    /// The task's registered name.
+    fn task(&self) -> &str;
+    /// Number of envs.
+    fn num_envs(&self) -> usize;
+    /// Observation size per env.
+    fn obs_dim(&self) -> usize;
+    /// Action size per env.
+    fn act_dim(&self) -> usize;
+    /// Episode time limit in control steps.
+    fn max_episode_steps(&self) -> u32;
+    /// Resets every env: env `i`'s episode `e` (counting from 0 here) draws its
+    /// initial state from `key.fold_in(i).fold_in(e)`. Also clears the
+    /// diverged count.
+    fn reset(&mut self, key: Key);
+    /// Current observations `[num_envs * obs_dim]`.
+    fn obs(&self) -> &[f32];
+    /// Steps all envs with `actions` `[num_envs * act_dim]` (clipped by the
+    /// task), autoresets the ended envs and returns views of the results;
+    /// an error (and no state change) if `actions` has the wrong length.
+    fn try_step(&mut self, actions: &[f32]) -> Result<StepView<'_>, EnvError>;
+    /// [`BatchEnv::try_step`] for callers that size their buffers from
+    /// `num_envs() * act_dim()`.
+    ///
+    /// # Panics
+    /// If `actions.len() != num_envs() * act_dim()`.
+    fn step(&mut self, actions: &[f32]) -> StepView<'_> {
+        match self.try_step(actions) {
+            Ok(v) => v,
+            Err(e) => panic!("BatchEnv::step: {e}"),
+        }
+    }
+    /// Generalized coordinates of every env `[num_envs * nq]` as `f32`
+    /// (for recording / replay), written into `out` (resized).
+    fn qpos_f32(&self, out: &mut Vec<f32>);
+    /// Number of generalized coordinates per env.
+    fn nq(&self) -> usize;
+    /// Number of worlds that diverged (NaN/inf) and were reset since the last
+    /// [`BatchEnv::reset`].
+    fn diverged_count(&self) -> u64;
+    /// Seconds of simulated time per control step (timestep x frame skip).
+    fn control_dt(&self) -> f64;
+    /// The episode return at which the task counts as solved, if it has one.
+    fn solve_threshold(&self) -> Option<f64>;
+    /// Everything that determines the env's future (world states, episode
+    /// bookkeeping, random keys, observations), for bit-exact resume.
+    fn snapshot(&self) -> EnvSnapshot;
+    /// Restores a [`BatchEnv::snapshot`] of an env of the same task, size and
+    /// precision (an error naming the mismatch otherwise; nothing changes then).
+    fn restore(&mut self, s: &EnvSnapshot) -> Result<(), EnvError>;
+}
+
+/// The full state of a batched env (see [`BatchEnv::snapshot`]). Per-env
+/// vectors cover `num_envs` rounded up to whole SIMD blocks (the padding envs
+/// are simulated too). World coordinates are stored as `f64`, which holds
+/// `f32` values exactly.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnvSnapshot {
+    /// task name.
+    pub task: String,
+    /// num_envs.
+    pub num_envs: usize,
+    /// physics precision (`"f32"` / `"f64"`).
+    pub precision: String,
+    /// qpos of every world, `[padded * nq]`.
+    pub qpos: Vec<f64>,
+    /// qvel of every world, `[padded * nv]`.
+    pub qvel: Vec<f64>,
+    /// simulated time of every world.
+    pub time: Vec<f64>,
+    /// each env's random key.
+    pub keys: Vec<[u32; 2]>,
+    /// control steps of each env's current episode.
+    pub steps: Vec<u32>,
+    /// return so far of each env's current episode.
+    pub ret: Vec<f32>,
+    /// index of each env's current episode.
+    pub episode: Vec<u64>,
+    /// current observations, `[padded * obs_dim]`.
+    pub obs: Vec<f32>,
+    /// worlds diverged since the last reset.
+    pub diverged: u64,
+}
+
+/// Names of the registered tasks.
+pub fn task_names() -> &'static [&'static str] {
+    tasks::NAMES
+}
+
+/// Builds a batched env of the registered task `task`; unknown names and
+/// zero envs are errors naming the offending value. The env is reset with
+/// `Key::from_seed(0)`; call [`BatchEnv::reset`] with your own key.
+pub fn make(task: &str, cfg: &EnvConfig) -> Result<Box<dyn BatchEnv>, EnvError> {
+    if cfg.num_envs == 0 {
+        return Err(EnvError::ZeroEnvs(cfg.num_envs));
+    }
+    tasks::make(task, cfg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let e = make("nope", &EnvConfig::new(4)).err().unwrap();
+        assert!(e.to_string().contains("\"nope\""), "{e}");
+        assert!(e.to_string().contains("cartpole"), "{e}");
+        let e = make("cartpole", &EnvConfig::new(0)).err().unwrap();
+        assert!(e.to_string().contains("got 0"), "{e}");
+        assert!("f16".parse::<Precision>().is_err());
+        assert_eq!("f64".parse::<Precision>().unwrap(), Precision::F64);
+    }
+
+    #[test]
+    fn wrong_action_length_is_an_error() {
+        let mut env = make("cartpole", &EnvConfig::new(3)).unwrap();
+        let e = env.try_step(&[0.0; 2]).err().unwrap();
+        assert!(
+            matches!(
+                e,
+                EnvError::ActionLen {
+                    expected: 3,
+                    got: 2
+                }
+            ),
+            "{e}"
+        );
+    }
+}

@@ -1,1 +1,292 @@
-//! horde-mjcf (under construction)
+//! horde-mjcf: MuJoCo's MJCF XML in, a MuJoCo-faithful [`Model`] out.
+//!
+//! ```no_run
+//! let model = horde_mjcf::load_file("assets/models/cartpole.xml".as_ref()).unwrap();
+//! assert_eq!((model.nq, model.nv, model.nu), (2, 2, 1));
+//! ```
+//!
+//! The compiler follows MuJoCo's (`src/xml/xml_native_reader.cc`,
+//! `src/user/user_objects.cc`, `src/user/user_model.cc`) operation by
+//! operation, so the fixtures' compiled values come out bit for bit: body
+//! ids in depth-first order with the world body 0, quaternions and axes
+//! normalised, `euler`/`axisangle`/`xyaxes`/`zaxis` resolved in the
+//! compiler's angle unit and `eulerseq`, geom inertia from shape and mass or
+//! density (capsule = cylinder + two displaced hemispheres), `fromto` frames,
+//! the body inertia as the parallel-axis sum over its geoms and its
+//! diagonalisation (one geom keeps the geom frame; several geoms are
+//! eigendecomposed, moments in decreasing order).
+//!
+//! Agreement with MuJoCo 4.0.1 (the fixtures' version, checked with its
+//! Python bindings on 700 randomly generated models using every supported
+//! feature): every compiled field equal to 1e-12 relative, except `iquat`
+//! of bodies with nearly equal principal moments (the frame is then
+//! ill-conditioned; the inertia tensor still agrees to 1e-12). The four
+//! shipped models compile bit for bit. The only routine not taken from
+//! MuJoCo's published source is the 3x3 eigensolver, which 4.0.1 changed
+//! (see `math::eig3`): horde's agrees with it to about 1e-14.
+//!
+//! Differences from `mjModel` forced by the shared `Model` type: a body
+//! without joints has `body_jntadr`/`body_dofadr` equal to the next joint/dof
+//! id (MuJoCo stores -1; `body_jntnum`/`body_dofnum` are 0 either way), and
+//! `dof_parentid` uses `None` for MuJoCo's -1.
+//!
+//! # Supported MJCF
+//! - `<mujoco model>`; sections `<compiler>`, `<option>`, `<default>`,
+//!   `<worldbody>`, `<actuator>` (each may repeat, as in MuJoCo).
+//! - `<compiler angle autolimits inertiafromgeom eulerseq>`.
+//! - `<option timestep gravity integrator="Euler">` and
+//!   `<option><flag eulerdamp="enable|disable"/></option>`.
+//! - `<default class>` nested to any depth with `<joint>`, `<geom>`,
+//!   `<motor>`; `class=` on joints, geoms and motors, `childclass=` on
+//!   bodies, resolved as MuJoCo does (an element's own attributes over its
+//!   class, a class over its parent class; partial `size`/`gear` values
+//!   overwrite only their leading entries).
+//! - `<body name pos quat euler axisangle xyaxes zaxis childclass>` nested to
+//!   any depth (compiled with explicit stacks: no recursion).
+//! - `<inertial pos mass quat euler axisangle xyaxes zaxis diaginertia
+//!   fullinertia>`.
+//! - `<joint name class type="hinge|slide" pos axis damping armature
+//!   stiffness springref ref range limited>`.
+//! - `<geom name class type="sphere|capsule|ellipsoid|cylinder|box" size
+//!   fromto pos quat euler axisangle xyaxes zaxis mass density contype
+//!   conaffinity group>`; `contype` and `conaffinity` must be 0 (contacts are
+//!   not simulated). `group` only selects geoms for inertia (MuJoCo's default
+//!   `inertiagrouprange` 0..5).
+//! - `<actuator><motor name class joint gear ctrlrange ctrllimited>`; `gear`
+//!   accepts 1 to 6 values, of which only the first acts on a joint
+//!   transmission (as in MuJoCo).
+//!
+//! # Accepted and ignored (no effect on dynamics)
+//! - `rgba` on geoms (colour), `group` on joints and motors (visualisation
+//!   groups; they would only matter with `actuatorgroupdisable`, which is
+//!   rejected). Both are still checked for well-formed values.
+//! - XML comments and processing instructions.
+//!
+//! # Rejected
+//! Everything else is an error naming file, line, element and attribute:
+//! unknown elements and attributes; MJCF features horde does not support
+//! yet (message "not supported yet": ball and free joints, contact-enabled
+//! geoms, meshes/planes/height fields, actuators other than `<motor>`,
+//! tendons, equality constraints, sensors, sites, cameras, lights, frames,
+//! assets, keyframes, integrators other than Euler, option flags other than
+//! `eulerdamp`, and every dynamics-relevant attribute not listed above, e.g.
+//! `frictionloss`, `forcerange`, `gravcomp`); values of the wrong arity or
+//! not finite (a fixed-size attribute such as `pos` must have exactly its
+//! count; MuJoCo would pad a short one); a reference to a missing joint or
+//! default class; negative mass, density or inertia (MuJoCo silently clamps
+//! a negative `<inertial mass>` to 0); a zero joint axis or quaternion;
+//! repeated names; documents with a DTD (so entity-expansion bombs are
+//! refused before any expansion).
+//!
+//! Joint ranges are parsed, converted and stored (`jnt_limited`,
+//! `jnt_range`) but limits are not simulated yet; the physics crate decides
+//! how to refuse a limited joint at step time.
+
+mod compile;
+mod error;
+pub mod inertia;
+mod math;
+mod reader;
+
+pub use error::{ErrorKind, MjcfError};
+pub use horde_physics::Model;
+
+use std::path::Path;
+
+/// Compile the MJCF file at `path`. Error messages use the path as given.
+pub fn load_file(path: &Path) -> Result<Model, MjcfError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| MjcfError::Io {
+        file: name.clone(),
+        source,
+    })?;
+    load_str(&text, &name)
+}
+
+/// Deepest element nesting horde accepts. roxmltree's tokenizer recurses
+/// once per nesting level, so the document is parsed on a thread whose stack
+/// is sized from a pre-scan of the nesting depth; this cap bounds that
+/// stack.
+pub const MAX_NESTING_DEPTH: usize = 50_000;
+
+/// Stack bytes per nesting level that roxmltree needs, measured at 20,000
+/// levels (about 6.5 KB unoptimised, 0.8 KB optimised), with margin.
+const STACK_PER_LEVEL: usize = if cfg!(debug_assertions) { 8192 } else { 2048 };
+
+/// Compile MJCF text; `filename` is only used in error messages.
+pub fn load_str(xml: &str, filename: &str) -> Result<Model, MjcfError> {
+    let (depth, deepest) = nesting_depth(xml);
+    if depth > MAX_NESTING_DEPTH {
+        let (line, _) = error::line_col(xml, deepest.0);
+        return Err(MjcfError::Model {
+            kind: ErrorKind::Invalid,
+            file: filename.to_string(),
+            line,
+            element: deepest.1.to_string(),
+            attribute: None,
+            message: format!(
+                "elements nested more than {MAX_NESTING_DEPTH} levels deep are refused"
+            ),
+        });
+    }
+    let opts = roxmltree::ParsingOptions {
+        allow_dtd: false,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let parse = move || roxmltree::Document::parse_with_options(xml, opts);
+    let parsed = if depth <= 64 {
+        parse()
+    } else {
+        let stack = (1 << 22) + depth * STACK_PER_LEVEL;
+        std::thread::scope(|s| {
+            std::thread::Builder::new()
+                .name("mjcf-parse".into())
+                .stack_size(stack)
+                .spawn_scoped(s, parse)
+                .map_err(|e| MjcfError::Io {
+                    file: filename.to_string(),
+                    source: e,
+                })?
+                .join()
+                .map_err(|_| MjcfError::Xml {
+                    file: filename.to_string(),
+                    line: 1,
+                    column: 1,
+                    message: "the XML parser failed".to_string(),
+                })
+        })?
+    };
+    let doc = parsed.map_err(|e| {
+        let pos = e.pos();
+        let message = match e {
+            roxmltree::Error::DtdDetected => {
+                "documents with a DTD (<!DOCTYPE ...>) are not accepted, so entities cannot \
+                 be declared or expanded"
+                    .to_string()
+            }
+            other => other.to_string(),
+        };
+        MjcfError::Xml {
+            file: filename.to_string(),
+            line: pos.row,
+            column: pos.col,
+            message,
+        }
+    })?;
+    let ctx = reader::Ctx {
+        file: filename,
+        text: xml,
+    };
+    let spec = reader::read(&ctx, &doc)?;
+    compile::compile(&ctx, &spec)
+}
+
+/// Maximum element nesting depth of `xml`, and the byte offset and tag of
+/// the first element that goes past [`MAX_NESTING_DEPTH`] (or of the deepest
+/// one). A quick lexical scan (comments, CDATA, processing instructions and
+/// quoted attribute values skipped) that is exact for well-formed XML; on
+/// malformed XML it only has to be good enough to size the parser's stack
+/// up to the point where the parser stops with an error.
+fn nesting_depth(xml: &str) -> (usize, (usize, &str)) {
+    let b = xml.as_bytes();
+    let n = b.len();
+    let find = |from: usize, pat: &[u8]| -> usize {
+        b[from.min(n)..]
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map_or(n, |p| from + p + pat.len())
+    };
+    let (mut i, mut depth, mut max) = (0usize, 0usize, 0usize);
+    let mut at = (0usize, "");
+    while i < n {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = find(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = find(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = find(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") || rest.starts_with(b"</") {
+            if rest.starts_with(b"</") {
+                depth = depth.saturating_sub(1);
+            }
+            i = find(i + 2, b">");
+        } else {
+            let start = i;
+            let mut j = i + 1;
+            let mut quote = 0u8;
+            while j < n {
+                let c = b[j];
+                if quote != 0 {
+                    if c == quote {
+                        quote = 0;
+                    }
+                } else if c == b'"' || c == b'\'' {
+                    quote = c;
+                } else if c == b'>' {
+                    break;
+                }
+                j += 1;
+            }
+            let self_closing = j > start + 1 && j < n && b[j - 1] == b'/';
+            if !self_closing {
+                depth += 1;
+                if depth > max {
+                    max = depth;
+                    if max <= MAX_NESTING_DEPTH + 1 {
+                        let name_end = (start + 1..j.min(n))
+                            .find(|&k| matches!(b[k], b' ' | b'\t' | b'\n' | b'\r' | b'/' | b'>'))
+                            .unwrap_or(j.min(n));
+                        at = (start, xml.get(start + 1..name_end).unwrap_or(""));
+                    }
+                }
+            }
+            i = j + 1;
+        }
+    }
+    (max, at)
+}
+
+/// The inertia tensor about the centre of mass in the body frame,
+/// `R(iquat) diag(inertia) R(iquat)^T`, with `R` computed like MuJoCo's
+/// `mju_quat2Mat` (the fixtures' derived `inertia_tensor`).
+pub fn inertia_tensor(iquat: &[f64; 4], inertia: &[f64; 3]) -> [[f64; 3]; 3] {
+    math::inertia_tensor(iquat, inertia)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::nesting_depth;
+
+    /// What horde relies on from roxmltree: with its default options a DTD
+    /// is an error before any entity is declared, so an entity-expansion bomb
+    /// never expands. (Its other hazard, recursion once per nesting level in
+    /// the tokenizer, cannot be tested directly, since a stack overflow
+    /// aborts the process: `load_str` sizes the parser thread's stack from
+    /// [`nesting_depth`] instead; see `tests/bad_input.rs`.)
+    #[test]
+    fn roxmltree_refuses_dtds_by_default() {
+        let bomb =
+            "<!DOCTYPE m [<!ENTITY a \"aaaaaaaaaa\"><!ENTITY b \"&a;&a;&a;&a;\">]><m x=\"&b;\"/>";
+        assert!(matches!(
+            roxmltree::Document::parse(bomb),
+            Err(roxmltree::Error::DtdDetected)
+        ));
+        assert!(!roxmltree::ParsingOptions::default().allow_dtd);
+    }
+
+    #[test]
+    fn nesting_depth_skips_comments_quotes_and_empty_tags() {
+        let xml = "<?xml version=\"1.0\"?><!-- <a><b> --><a x=\"/>\"><b/><c y='>'><d></d></c></a>";
+        let (depth, (off, tag)) = nesting_depth(xml);
+        assert_eq!(depth, 3);
+        assert_eq!(tag, "d");
+        assert_eq!(&xml[off..off + 3], "<d>");
+        assert_eq!(nesting_depth("").0, 0);
+        assert_eq!(nesting_depth("<a").0, 1);
+    }
+}

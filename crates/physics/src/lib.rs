@@ -1,3 +1,87 @@
-//! Batched MuJoCo-compatible rigid-body dynamics.
+//! Batched MuJoCo-compatible rigid-body dynamics: MuJoCo's `mj_step` (Euler
+//! integrator, no contacts or constraints) for kinematic trees of hinge and
+//! slide joints, written once generically over the number type ([`Real`])
+//! and run on `f64`, `f32` or SIMD lanes of many worlds at once.
+//!
+//! # Shape
+//! - [`Model`] (frozen contract, `f64`, MuJoCo names) is turned by
+//!   [`Data::new`] into [`Consts`], the model's constants converted to `R`
+//!   once (a per-precision constant cache), shared by every [`Block`].
+//! - [`Data`] holds `nworld` worlds in [`Block`]s of `R::LANES` worlds
+//!   (structure of arrays, `mjData` field names).
+//! - The stages, MuJoCo's names and order, each `fn(&Consts<R>, &mut
+//!   Block<R>)` with the data contract as its first doc line:
+//!   [`smooth::kinematics`], [`smooth::com_pos`], [`smooth::crb`],
+//!   [`smooth::make_m`], [`smooth::factor_m`], [`smooth::com_vel`],
+//!   [`passive::passive`], [`smooth::rne`], [`actuation::actuation`],
+//!   [`forward::fwd_acceleration`], [`integrate::euler`].
+//! - [`step`] / [`forward`]: one block; [`step_batch`]: all worlds, rayon
+//!   over fixed chunks, each compiled for the CPU's best instruction set by
+//!   [`simd::dispatch`].
+//!
+//! # Deviations from the API sketch (notes/physics_api.md)
+//! - `step(m, b)` / `forward(m, b)` take the `Model` for the contract's
+//!   sake, but use the constant cache the block carries (built from the same
+//!   model by `Data::new`); `m` is only size-checked in debug builds. The
+//!   stage functions and [`forward::step_consts`] take `&Consts<R>` directly.
+//! - `Real::is_finite_lanes` returns `[bool; 64]` (entries from `LANES` on
+//!   are `true`; 64 lanes at most); `Real::bad_mask` gives MuJoCo's "bad" test (NaN or |x| >
+//!   1e10) as a bit mask.
+//! - `step_batch(m, d, nsteps)` leaves `ctrl` as it is;
+//!   [`batch::step_batch_with`] takes a control callback. Both return a
+//!   [`StepReport`] (worlds that diverged).
+//! - A diverged world is flagged (`Block::diverged`), not reset as MuJoCo
+//!   does: the caller (the env) resets it.
+//! - `Data` accessors return `Vec<f64>` per world; setters panic on a wrong
+//!   world index or length (programming errors), `Data::new` returns
+//!   [`PhysicsError`] for unsupported models.
+//!
+//! # Also here
+//! - [`conformance`]: replays a MuJoCo fixture (all cases as one batch) and
+//!   computes the README's scaled errors (used by `horde conformance` and
+//!   the root `tests/conformance.rs`).
+//! - [`count`]: an op-counting `f64` ([`count::flops_per_step`], used by
+//!   `horde bench physics` for GFLOP/s).
+//! - [`Model::check_supported`] (in `check.rs`): what the engine simulates.
+//!
+//! # Performance notes
+//! The model's static structure is used where it is exact: zero body and
+//! joint offsets, identity body/inertia quaternions and zero `qpos0` skip
+//! their arithmetic; dampers and springs with coefficient 0 are skipped.
+//! Divergence is checked with a few lane-wise operations per value and one
+//! mask per step. `step_batch` runs each block through all its steps before
+//! the next (the block, about 18 KB for the cartpole in `F32x16`, stays in
+//! L1). No allocation inside the loop.
+//!
+//! # Determinism
+//! No fused multiply-add, no reassociation, own `sin_cos`: a world gives
+//! the same bits in a lane of `F32x16` as in `f32` (`F64x8` / `f64`), on
+//! every instruction set, for every thread count.
+
+pub mod actuation;
+pub mod batch;
+pub mod check;
+pub mod conformance;
+pub mod consts;
+pub mod count;
+pub mod data;
+pub mod forward;
+pub mod integrate;
 pub mod model;
+pub mod passive;
+pub mod real;
+pub mod simd;
+pub mod smooth;
+pub mod spatial;
+#[doc(hidden)]
+pub mod testing;
+#[cfg(test)]
+mod tests;
+
+pub use batch::{forward_batch, step_batch, step_batch_with, StepReport, CHUNK_BLOCKS};
+pub use check::PhysicsError;
+pub use consts::Consts;
+pub use data::{Block, Data};
+pub use forward::{forward, step};
 pub use model::{GeomType, Integrator, JointType, Model, Opt};
+pub use real::{F32x16, F64x8, Real};

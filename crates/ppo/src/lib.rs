@@ -1,1 +1,21 @@
-//! horde-ppo (under construction)
+//! PPO (CleanRL / PureJaxRL's continuous-action PPO) on horde's batched
+//! environments: rollout storage `[num_steps][num_envs]`, GAE with
+//! termination and truncation kept apart, the clipped surrogate with
+//! per-minibatch advantage normalisation, value clipping, entropy bonus,
+//! global-norm gradient clipping and Adam, in minibatch epochs.
+//!
+//! Every random number comes from a [`horde_rng::Key`] derived from the seed
+//! (init, env resets, action noise, minibatch shuffles, eval), so a seed and a
+//! config give bitwise identical results whatever the thread count.
+
+pub mod checkpoint;
+pub mod config;
+pub mod gae;
+pub mod loss;
+pub mod metrics;
+pub mod net;
+pub mod train;
+
+pub use config::{ConfigError, PpoConfig, PrecisionName};
+pub use metrics::{IterationRecord, IterationTiming, RunMetrics, Timing};
+pub use train::{train, EvalResult, IterTiming, TrainError, Trainer};

@@ -1,0 +1,84 @@
+//! Cartpole: a cart on a frictionless rail (slide joint, `qpos[0]`) carrying
+//! a pole on a hinge (`qpos[1]`, 0 = upright), model `assets/models/cartpole.xml`.
+//!
+//! - reset: `qpos` and `qvel` uniform in `[-0.05, 0.05]` per coordinate;
+//! - action (1): clipped to `[-1, 1]` into `ctrl[0]` (motor, gear 10);
+//! - 2 physics steps (dt 0.01) per control step;
+//! - obs (5): `(qpos[0], qvel[0], cos qpos[1], sin qpos[1], qvel[1])`;
+//! - reward: +1 per control step, the terminating step included;
+//! - terminated: `|qpos[1]| > 0.2095` or `|qpos[0]| > 2.4`;
+//! - truncated: at 500 control steps (unless terminated on that step).
+
+use crate::task::Task;
+use horde_physics::{Block, Model, Real};
+use horde_rng::Key;
+
+/// The cartpole task (see the module docs).
+pub struct Cartpole;
+
+/// Half-width of the uniform reset distribution of every qpos/qvel coordinate.
+pub const RESET_BOUND: f64 = 0.05;
+/// Termination threshold on `|qpos[1]|` (hinge angle, radians).
+pub const ANGLE_LIMIT: f64 = 0.2095;
+/// Termination threshold on `|qpos[0]|` (cart position, metres).
+pub const CART_LIMIT: f64 = 2.4;
+
+impl Task for Cartpole {
+    const NAME: &'static str = "cartpole";
+    const MJCF: &'static str = include_str!("../../../../assets/models/cartpole.xml");
+    const MJCF_FILE: &'static str = "assets/models/cartpole.xml";
+    const OBS_DIM: usize = 5;
+    const ACT_DIM: usize = 1;
+    const FRAME_SKIP: usize = 2;
+    const MAX_EPISODE_STEPS: u32 = 500;
+    /// The course's bar: a mean return of 350 of the 500 possible.
+    const SOLVE_RETURN: Option<f64> = Some(350.0);
+
+    fn check_model(m: &Model) -> Result<(), String> {
+        if m.nq != 2 || m.nv != 2 || m.nu != 1 {
+            return Err(format!(
+                "cartpole needs nq = 2, nv = 2, nu = 1; the model has nq = {}, nv = {}, nu = {}",
+                m.nq, m.nv, m.nu
+            ));
+        }
+        Ok(())
+    }
+
+    fn reset(_m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
+        for (j, q) in qpos.iter_mut().enumerate() {
+            *q = key.uniform_range(j as u64, -RESET_BOUND, RESET_BOUND);
+        }
+        let nq = qpos.len() as u64;
+        for (j, v) in qvel.iter_mut().enumerate() {
+            *v = key.uniform_range(nq + j as u64, -RESET_BOUND, RESET_BOUND);
+        }
+    }
+
+    #[inline(always)]
+    fn apply_action<R: Real>(action: &[R], ctrl: &mut [R]) {
+        ctrl[0] = action[0].max(R::splat(-1.0)).min(R::splat(1.0));
+    }
+
+    #[inline(always)]
+    fn observe<R: Real>(b: &Block<R>, obs: &mut [R]) {
+        let (s, c) = b.qpos[1].sin_cos();
+        obs[0] = b.qpos[0];
+        obs[1] = b.qvel[0];
+        obs[2] = c;
+        obs[3] = s;
+        obs[4] = b.qvel[1];
+    }
+
+    #[inline(always)]
+    fn reward<R: Real>(_b: &Block<R>, _action: &[R]) -> R {
+        R::splat(1.0)
+    }
+
+    #[inline(always)]
+    fn terminated<R: Real>(b: &Block<R>) -> R {
+        let (one, zero) = (R::splat(1.0), R::splat(0.0));
+        let pole = b.qpos[1].abs().select_gt(R::splat(ANGLE_LIMIT), one, zero);
+        let cart = b.qpos[0].abs().select_gt(R::splat(CART_LIMIT), one, zero);
+        pole.max(cart)
+    }
+}

@@ -1,0 +1,669 @@
+//! The replay page: one self-contained HTML file (inline CSS, JS and data; no
+//! network access, no external scripts or fonts) that animates a
+//! [`Recording`]'s clips as a grid of cart-and-pole drawings.
+//!
+//! What the page shows:
+//! * a canvas grid with one cart-and-pole per env of the selected clip (cart x
+//!   = `qpos[0]` on a rail, pole angle `qpos[1]`, 0 = upright; envs that just
+//!   fell flash red when the clip records terminations), play/pause, a clip
+//!   slider (iterations) and a frame slider, speed, keyboard shortcuts;
+//! * the learning curve (inline SVG from [`crate::svg`]) with the current
+//!   clip's iteration marked; clicking the curve jumps to the nearest clip;
+//! * the selected iteration's statistics, the final eval, the config;
+//! * the throughput sweep chart when the recording carries a sweep.
+//!
+//! # Self-check (for headless tests)
+//!
+//! A first script installs `window.onerror` / `unhandledrejection` hooks that
+//! record every error in `window.__hordeErrors` and set
+//! `document.body.dataset.status = "error"`. After loading, the page draws the
+//! first frame of the first clip and a later frame of the last clip, counts
+//! the canvas pixels that differ from the background, and publishes:
+//! `body[data-status]` = `ok` / `fail` / `error`, and a hidden
+//! `<pre id="selfcheck">` whose text is JSON: `{"status", "errors",
+//! "nonblank_first", "nonblank_later", "frames_differ", "canvas_pixels",
+//! "clips", "envs_shown", "learning_curve", "sweep"}`, with the same values as
+//! `data-*` attributes. `ok` requires no errors, both frames at least 0.5 %
+//! non-background pixels and the two frames differing.
+//!
+//! The URL fragment `#clip=K&frame=F&paused` opens a given clip and frame
+//! (used for reproducible screenshots).
+
+use crate::recording::{ClipKind, Recording};
+use crate::svg::{self, esc};
+use crate::sweep_analysis::{analyse, fmt_thousands};
+use std::fmt::Write as _;
+
+/// Renders the replay page for `rec`. The recording should be valid (as
+/// [`Recording::read`] and [`crate::recording::Recorder::finish`] give it);
+/// charts without data are left out. A config with `"synthetic": true` is
+/// labelled as synthetic test data on the page.
+pub fn render_page(rec: &Recording) -> String {
+    let first_envs = rec.clips.first().map(|c| c.num_envs);
+    let num_envs = first_envs.or_else(|| {
+        rec.config
+            .get("num_envs")
+            .and_then(serde_json::Value::as_u64)
+            .map(|n| n as usize)
+    });
+    let seed = rec.config.get("seed").map(|s| s.to_string());
+    let total_steps = rec.iterations.last().map(|s| s.env_steps);
+
+    let mut o =
+        String::with_capacity(64 * 1024 + rec.clips.iter().map(|c| c.data.len()).sum::<usize>());
+    o.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    o.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n");
+    let _ = writeln!(o, "<title>horde replay · {}</title>", esc(&rec.task));
+    o.push_str("<script>\n");
+    o.push_str(ERROR_HOOK_JS);
+    o.push_str("</script>\n<style>\n");
+    o.push_str(CSS);
+    o.push_str(
+        "</style>\n</head>\n<body data-status=\"loading\">\n<div class=\"page\">\n<header>\n",
+    );
+    let synthetic = rec.config.get("synthetic") == Some(&serde_json::Value::Bool(true));
+    let _ = writeln!(
+        o,
+        "<div class=\"eyebrow\">horde · {}{} · replayed, not live</div>",
+        if synthetic {
+            "<span class=\"synthetic\">synthetic test recording, not a training run</span>"
+        } else {
+            "recorded run"
+        },
+        seed.as_deref()
+            .map(|s| format!(" · seed {}", esc(s)))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(
+        o,
+        "<h1>{}{}</h1>",
+        esc(&rec.task),
+        num_envs
+            .map(|n| format!(" · {n} envs learning at once"))
+            .unwrap_or_default()
+    );
+    let mut facts = Vec::new();
+    if !rec.iterations.is_empty() {
+        facts.push(format!("{} iterations", rec.iterations.len()));
+    }
+    if let Some(t) = total_steps {
+        facts.push(format!("{} env-steps", fmt_thousands(t)));
+    }
+    if let Some(e) = &rec.eval {
+        let solved = match rec.solve_threshold {
+            Some(t) if e.mean_return >= t => format!(" — solves (≥ {t})"),
+            Some(t) => format!(" — below the solve line ({t})"),
+            None => String::new(),
+        };
+        facts.push(format!(
+            "deterministic eval <strong>{:.1}</strong> over {} episodes{}",
+            e.mean_return, e.num_episodes, solved
+        ));
+    }
+    facts.push(format!(
+        "control step {} ms",
+        (rec.control_dt * 1000.0 * 100.0).round() / 100.0
+    ));
+    let _ = writeln!(o, "<p class=\"facts\">{}</p>\n</header>", facts.join(" · "));
+
+    // Replay card.
+    o.push_str("<main>\n<section class=\"card replay\" aria-label=\"replay\">\n");
+    o.push_str("<div class=\"card-head\"><h2><span id=\"clip-title\">–</span></h2><span class=\"badge\" id=\"clip-kind\">–</span></div>\n");
+    if rec.clips.is_empty() {
+        o.push_str("<p class=\"empty\">This recording has no clips.</p>\n");
+    }
+    o.push_str("<div class=\"viewport\"><canvas id=\"envs\" width=\"720\" height=\"480\" aria-label=\"recorded environments\"></canvas></div>\n");
+    o.push_str(concat!(
+        "<div class=\"controls\">\n",
+        "<button id=\"play\" type=\"button\" title=\"play / pause (space)\">Pause</button>\n",
+        "<label class=\"slider\"><span>clip</span><input id=\"clip\" type=\"range\" min=\"0\" max=\"0\" value=\"0\" step=\"1\"><output id=\"clip-out\">–</output></label>\n",
+        "<label class=\"slider\"><span>frame</span><input id=\"frame\" type=\"range\" min=\"0\" max=\"0\" value=\"0\" step=\"1\"><output id=\"frame-out\">–</output></label>\n",
+        "<label class=\"speed\"><span>speed</span><select id=\"speed\"><option value=\"0.25\">¼×</option><option value=\"0.5\">½×</option><option value=\"1\" selected>1×</option><option value=\"2\">2×</option><option value=\"4\">4×</option></select></label>\n",
+        "<label class=\"advance\"><input id=\"advance\" type=\"checkbox\" checked> next clip at end</label>\n",
+        "</div>\n",
+        "<p class=\"status-line\" id=\"status-line\">–</p>\n",
+        "<p class=\"hint\">space: play/pause · ←/→: frame · [ / ]: previous/next clip · click the learning curve to jump to an iteration</p>\n",
+        "<table class=\"stats\" id=\"iter-stats\"><tbody></tbody></table>\n",
+        "</section>\n"
+    ));
+
+    // Side column: learning curve, stats, sweep.
+    o.push_str(
+        "<div class=\"side\">\n<section class=\"card curve\" aria-label=\"learning curve\">\n",
+    );
+    match svg::learning_curve_chart(
+        &rec.iterations,
+        rec.eval.map(|e| e.mean_return),
+        rec.solve_threshold,
+    ) {
+        Ok(s) => {
+            o.push_str("<div id=\"curve\" class=\"chart\">");
+            o.push_str(&s);
+            o.push_str("</div>\n");
+        }
+        Err(_) => o.push_str("<p class=\"empty\">No iteration statistics recorded.</p>\n"),
+    }
+    o.push_str("</section>\n");
+    if let Some(points) = &rec.sweep {
+        if let Ok(a) = analyse(points) {
+            let mut sub = format!(
+                "peak {} env-steps/sec at num_envs {}",
+                fmt_thousands(a.peak.env_steps_per_sec.round() as u64),
+                a.peak.num_envs
+            );
+            if let Some(c) = &a.cliff {
+                let _ = write!(
+                    sub,
+                    " · falls {:.0}% by {}",
+                    c.drop_from_peak * 100.0,
+                    c.num_envs
+                );
+            } else if a.peak_is_last {
+                sub.push_str(" · still growing at the largest num_envs");
+            }
+            if let Ok(s) = svg::throughput_chart(points, &a, Some(&sub)) {
+                o.push_str("<section class=\"card sweep\" aria-label=\"throughput sweep\">\n<div id=\"sweep\" class=\"chart\">");
+                o.push_str(&s);
+                o.push_str("</div>\n</section>\n");
+            }
+        }
+    }
+    o.push_str("<details class=\"card config\"><summary>training config</summary><pre id=\"config\"></pre></details>\n");
+    o.push_str("</div>\n</main>\n");
+    let _ = writeln!(
+        o,
+        "<footer>{} clips ({} train, {} eval) · made by <code>horde replay</code> {} · this file is self-contained: no network access</footer>\n</div>",
+        rec.clips.len(),
+        rec.clips.iter().filter(|c| c.kind == ClipKind::Train).count(),
+        rec.clips.iter().filter(|c| c.kind == ClipKind::Eval).count(),
+        esc(&rec.horde_version)
+    );
+    o.push_str("<pre id=\"selfcheck\" hidden></pre>\n");
+    o.push_str("<script type=\"application/json\" id=\"horde-data\">");
+    // `<` only occurs inside JSON strings, where \u003c means the same thing;
+    // this keeps `</script>` out of the data.
+    o.push_str(&rec.to_json().replace('<', "\\u003c"));
+    o.push_str("</script>\n<script>\n");
+    o.push_str(MAIN_JS);
+    o.push_str("</script>\n</body>\n</html>\n");
+    o
+}
+
+const ERROR_HOOK_JS: &str = r###"window.__hordeErrors = [];
+(function () {
+  function record(msg) {
+    window.__hordeErrors.push(String(msg));
+    var b = document.body;
+    if (b) { b.dataset.status = "error"; b.dataset.errors = String(window.__hordeErrors.length); }
+    var sc = document.getElementById("selfcheck");
+    if (sc) {
+      var s = {};
+      try { s = JSON.parse(sc.textContent || "{}"); } catch (e) { s = {}; }
+      s.status = "error"; s.errors = window.__hordeErrors.slice();
+      sc.textContent = JSON.stringify(s);
+    }
+  }
+  window.__hordeRecordError = record;
+  window.addEventListener("error", function (e) {
+    record("error: " + (e.message || e) + (e.lineno ? " (line " + e.lineno + ")" : ""));
+  });
+  window.addEventListener("unhandledrejection", function (e) {
+    record("unhandled rejection: " + (e.reason && e.reason.message ? e.reason.message : e.reason));
+  });
+})();
+"###;
+
+const CSS: &str = r###":root {
+  --bg: #f4f5f7; --card: #ffffff; --ink: #111827; --muted: #6b7280; --line: #e5e7eb;
+  --accent: #2563eb; --ok: #16a34a; --warn: #d97706; --bad: #dc2626; --view: #0b1220;
+}
+* { box-sizing: border-box; }
+html { background: var(--bg); }
+body { margin: 0; color: var(--ink); font: 14px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, Helvetica, Arial, sans-serif; }
+.page { max-width: 1480px; margin: 0 auto; padding: 22px 26px 18px; }
+header { margin-bottom: 16px; }
+.eyebrow { text-transform: uppercase; letter-spacing: .08em; font-size: 11.5px; color: var(--muted); font-weight: 600; }
+h1 { margin: 4px 0 4px; font-size: 25px; letter-spacing: -.01em; }
+.facts { margin: 0; color: #374151; }
+.synthetic { color: #b45309; }
+.facts strong { color: var(--ink); }
+main { display: grid; grid-template-columns: minmax(0, 1.25fr) minmax(0, 1fr); gap: 18px; align-items: start; }
+@media (max-width: 1000px) { main { grid-template-columns: 1fr; } }
+.side { display: grid; gap: 18px; }
+.card { background: var(--card); border: 1px solid var(--line); border-radius: 12px; padding: 14px 16px; box-shadow: 0 1px 2px rgba(17,24,39,.05); }
+.card-head { display: flex; align-items: center; justify-content: space-between; gap: 10px; margin-bottom: 10px; }
+h2 { margin: 0; font-size: 16px; }
+.badge { font-size: 11.5px; font-weight: 600; text-transform: uppercase; letter-spacing: .06em; padding: 3px 9px; border-radius: 999px; background: #e0e7ff; color: #3730a3; }
+.badge.eval { background: #dcfce7; color: #166534; }
+.viewport { background: var(--view); border-radius: 9px; overflow: hidden; line-height: 0; }
+canvas { display: block; width: 100%; height: auto; }
+.controls { display: flex; flex-wrap: wrap; align-items: center; gap: 10px 16px; margin-top: 12px; }
+button { font: inherit; font-weight: 600; min-width: 76px; padding: 6px 14px; border-radius: 8px; border: 1px solid #1d4ed8; background: var(--accent); color: #fff; cursor: pointer; }
+button:hover { background: #1d4ed8; }
+label { display: inline-flex; align-items: center; gap: 7px; color: #374151; }
+label.slider { flex: 1 1 200px; }
+label.slider input { flex: 1; accent-color: var(--accent); }
+output { font-variant-numeric: tabular-nums; color: var(--ink); min-width: 8.5em; font-size: 12.5px; }
+select { font: inherit; padding: 3px 6px; border-radius: 6px; border: 1px solid var(--line); }
+.status-line { margin: 10px 0 0; font-weight: 600; }
+.status-line .ok { color: var(--ok); } .status-line .bad { color: var(--bad); }
+.hint { margin: 4px 0 0; color: var(--muted); font-size: 12px; }
+.chart svg { width: 100%; height: auto; display: block; }
+#curve svg { cursor: pointer; }
+table.stats { width: 100%; margin-top: 12px; font-variant-numeric: tabular-nums; border-top: 1px solid var(--line); padding-top: 6px; }
+table.stats tbody { display: grid; grid-template-columns: 1fr 1fr; column-gap: 28px; }
+table.stats tr { display: flex; justify-content: space-between; gap: 10px; border-bottom: 1px solid #f3f4f6; padding: 4px 0; }
+table.stats th { text-align: left; font-weight: 500; color: var(--muted); }
+table.stats td { text-align: right; }
+details summary { cursor: pointer; font-weight: 600; }
+details pre { max-height: 260px; overflow: auto; background: #f9fafb; padding: 8px; border-radius: 6px; font-size: 12px; }
+.empty { color: var(--muted); }
+footer { margin-top: 14px; color: var(--muted); font-size: 12px; }
+code { font-size: 12px; }
+"###;
+
+const MAIN_JS: &str = r###"(function () {
+"use strict";
+var D = JSON.parse(document.getElementById("horde-data").textContent);
+var nq = D.nq, dt = D.control_dt;
+var cfg = D.config || {};
+function num(v, d) { return typeof v === "number" && isFinite(v) ? v : d; }
+var ANGLE_LIMIT = num(cfg.angle_limit, 0.2095);
+var CART_LIMIT = num(cfg.cart_limit, 2.4);
+var MAX_SHOWN = 256, FLASH = 14, BG = [11, 18, 32];
+var clips = D.clips || [];
+var $ = function (id) { return document.getElementById(id); };
+var canvas = $("envs"), ctx = canvas.getContext("2d");
+var state = { clip: 0, frame: 0, playing: true, speed: 1, acc: 0, last: null };
+var fmt = function (x, d) { return (x === null || x === undefined || !isFinite(x)) ? "–" : Number(x).toLocaleString("en-US", { minimumFractionDigits: d, maximumFractionDigits: d }); };
+
+function bytes(b64) {
+  var bin = atob(b64), n = bin.length, u = new Uint8Array(n);
+  for (var i = 0; i < n; i++) u[i] = bin.charCodeAt(i);
+  return u;
+}
+// Decoded clip: qpos per (frame, env, dof), frames since the env last fell.
+function decoded(c) {
+  if (c._q) return c;
+  var ne = c.num_envs, nf = c.num_frames, n = nf * ne * nq;
+  var u = bytes(c.data), dv = new DataView(u.buffer), q = new Float32Array(n), i;
+  if (c.encoding === "f32") {
+    for (i = 0; i < n; i++) q[i] = dv.getFloat32(4 * i, true);
+  } else {
+    for (i = 0; i < n; i++) {
+      var v = dv.getInt16(2 * i, true), d = i % nq;
+      q[i] = v === -32768 ? NaN : c.offset[d] + c.scale[d] * v;
+    }
+  }
+  var since = null, fallsUpTo = null, everFell = null;
+  if (c.terminated) {
+    var b = bytes(c.terminated);
+    since = new Uint16Array(nf * ne); fallsUpTo = new Uint32Array(nf); everFell = new Uint16Array(nf);
+    var last = new Int32Array(ne).fill(-1), fell = new Uint8Array(ne), total = 0, ever = 0;
+    for (var f = 0; f < nf; f++) {
+      for (var e = 0; e < ne; e++) {
+        var k = f * ne + e;
+        if ((b[k >> 3] >> (k & 7)) & 1) { last[e] = f; total++; if (!fell[e]) { fell[e] = 1; ever++; } }
+        since[k] = last[e] < 0 ? 65535 : Math.min(65534, f - last[e]);
+      }
+      fallsUpTo[f] = total; everFell[f] = ever;
+    }
+  }
+  var maxX = 0;
+  for (i = 0; i < n; i += nq) { var x = Math.abs(q[i]); if (isFinite(x) && x > maxX) maxX = x; }
+  c._q = q; c._since = since; c._falls = fallsUpTo; c._ever = everFell; c._maxX = maxX;
+  return c;
+}
+
+var railRange = CART_LIMIT;
+for (var ci = 0; ci < clips.length; ci++) railRange = Math.max(railRange, decoded(clips[ci])._maxX * 1.04);
+
+// Columns: few empty cells, grid roughly 1.5:1 wide.
+function gridFor(ne) {
+  var shown = Math.min(ne, MAX_SHOWN), best = null;
+  var lo = Math.max(1, Math.floor(Math.sqrt(shown))), hi = Math.max(lo, Math.ceil(Math.sqrt(shown * 2.5)));
+  for (var c = lo; c <= hi; c++) {
+    var r = Math.ceil(shown / c), score = (r * c - shown) + 2 * Math.abs(c / r - 1.5);
+    if (!best || score < best.score) best = { shown: shown, cols: c, rows: r, score: score };
+  }
+  return best;
+}
+function sizeCanvas(c) {
+  var g = gridFor(c.num_envs);
+  var cssW = Math.max(320, (canvas.parentElement && canvas.parentElement.clientWidth) || 720);
+  var cellW = cssW / g.cols, cellH = Math.round(cellW * 0.68);
+  var cssH = Math.max(120, cellH * g.rows);
+  var dpr = window.devicePixelRatio || 1;
+  var w = Math.round(cssW * dpr), h = Math.round(cssH * dpr);
+  if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
+  canvas.style.height = cssH + "px";
+  g.cellW = cellW; g.cellH = cssH / g.rows; g.dpr = dpr; g.cssW = cssW; g.cssH = cssH;
+  return g;
+}
+
+function drawEnv(x0, y0, w, h, x, th, since) {
+  var cx = x0 + w / 2, railY = y0 + h * 0.78, half = w * 0.43, sx = half / railRange;
+  if (since < FLASH) {
+    ctx.fillStyle = "rgba(239,68,68," + (0.42 * (1 - since / FLASH)).toFixed(3) + ")";
+    ctx.fillRect(x0 + 1, y0 + 1, w - 2, h - 2);
+  }
+  // rail and its limits
+  ctx.strokeStyle = "#334155"; ctx.lineWidth = Math.max(1, h * 0.025);
+  ctx.beginPath(); ctx.moveTo(cx - half, railY); ctx.lineTo(cx + half, railY); ctx.stroke();
+  ctx.strokeStyle = "#64748b"; ctx.lineWidth = 1;
+  [-CART_LIMIT, CART_LIMIT].forEach(function (l) {
+    ctx.beginPath(); ctx.moveTo(cx + l * sx, railY - h * 0.05); ctx.lineTo(cx + l * sx, railY + h * 0.05); ctx.stroke();
+  });
+  if (!isFinite(x) || !isFinite(th)) {
+    ctx.fillStyle = "#64748b"; ctx.font = Math.round(h * 0.25) + "px system-ui, sans-serif";
+    ctx.textAlign = "center"; ctx.fillText("×", cx, y0 + h * 0.5); return;
+  }
+  var cartW = Math.max(10, w * 0.2), cartH = Math.max(6, h * 0.14);
+  var px = cx + x * sx, py = railY - cartH * 0.55;
+  var a = Math.abs(th);
+  var color = a < ANGLE_LIMIT * 0.5 ? "#34d399" : (a <= ANGLE_LIMIT ? "#fbbf24" : "#f87171");
+  ctx.fillStyle = "#cbd5e1";
+  ctx.fillRect(px - cartW / 2, py - cartH / 2, cartW, cartH);
+  var L = h * 0.6, tx = px + L * Math.sin(th), ty = py - L * Math.cos(th);
+  ctx.strokeStyle = color; ctx.lineCap = "round"; ctx.lineWidth = Math.max(2, w * 0.035);
+  ctx.beginPath(); ctx.moveTo(px, py); ctx.lineTo(tx, ty); ctx.stroke();
+  ctx.fillStyle = color; ctx.beginPath(); ctx.arc(tx, ty, Math.max(2, w * 0.03), 0, 2 * Math.PI); ctx.fill();
+  ctx.fillStyle = "#0f172a"; ctx.beginPath(); ctx.arc(px, py, Math.max(1.5, w * 0.015), 0, 2 * Math.PI); ctx.fill();
+}
+
+function draw(ci, f) {
+  var c = clips[ci];
+  if (!c) { ctx.fillStyle = "rgb(" + BG + ")"; ctx.fillRect(0, 0, canvas.width, canvas.height); return; }
+  decoded(c);
+  var g = sizeCanvas(c), ne = c.num_envs;
+  ctx.setTransform(g.dpr, 0, 0, g.dpr, 0, 0);
+  ctx.fillStyle = "rgb(" + BG + ")"; ctx.fillRect(0, 0, g.cssW, g.cssH);
+  ctx.strokeStyle = "#1e293b"; ctx.lineWidth = 1;
+  for (var r = 1; r < g.rows; r++) { ctx.beginPath(); ctx.moveTo(0, r * g.cellH); ctx.lineTo(g.cssW, r * g.cellH); ctx.stroke(); }
+  for (var k = 1; k < g.cols; k++) { ctx.beginPath(); ctx.moveTo(k * g.cellW, 0); ctx.lineTo(k * g.cellW, g.cssH); ctx.stroke(); }
+  var base = f * ne;
+  for (var e = 0; e < g.shown; e++) {
+    var i = (base + e) * nq;
+    var since = c._since ? c._since[base + e] : 65535;
+    drawEnv((e % g.cols) * g.cellW, Math.floor(e / g.cols) * g.cellH, g.cellW, g.cellH, c._q[i], nq > 1 ? c._q[i + 1] : 0, since);
+  }
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
+}
+
+function statsFor(it) {
+  var s = D.iterations || [];
+  for (var i = 0; i < s.length; i++) if (s[i].iteration === it) return s[i];
+  return null;
+}
+function setText(id, t) { var el = $(id); if (el) el.textContent = t; }
+
+function updateUi() {
+  var c = clips[state.clip];
+  if (!c) return;
+  var ne = c.num_envs, f = state.frame, g = gridFor(ne);
+  setText("clip-title", (c.kind === "eval" ? "Deterministic eval · " : "Parallel training · ") + c.label +
+    " · " + ne + " envs" + (g.shown < ne ? " (showing " + g.shown + ")" : ""));
+  var badge = $("clip-kind"); badge.textContent = c.kind === "eval" ? "eval" : "train rollout";
+  badge.className = "badge " + (c.kind === "eval" ? "eval" : "");
+  $("clip").value = state.clip; $("frame").max = c.num_frames - 1; $("frame").value = f;
+  setText("clip-out", (state.clip + 1) + "/" + clips.length + " · iter " + c.iteration);
+  setText("frame-out", (f + 1) + "/" + c.num_frames + " · t = " + (f * dt).toFixed(2) + " s");
+  var line = $("status-line"), q = c._q, upright = 0;
+  for (var e = 0; e < ne; e++) { var th = q[(f * ne + e) * nq + 1]; if (Math.abs(th) <= ANGLE_LIMIT) upright++; }
+  if (c._falls) {
+    var never = ne - c._ever[f];
+    line.innerHTML = "<span class='" + (never * 2 >= ne ? "ok" : "bad") + "'>" + never + " of " + ne +
+      " envs have not fallen</span> since the clip began · " + c._falls[f] + " falls so far (red flash = fell and reset)";
+  } else {
+    line.textContent = upright + " of " + ne + " poles within ±" + ANGLE_LIMIT + " rad at this frame";
+  }
+  var s = statsFor(c.iteration), rows = [];
+  rows.push(["iteration", c.iteration + (D.iterations && D.iterations.length ? " of " + (D.iterations.length - 1) : "")]);
+  if (s) {
+    rows.push(["env-steps so far", fmt(s.env_steps, 0)]);
+    rows.push(["train return (mean)", fmt(s.episode_return_mean, 1)]);
+    if (s.eval_return !== null && s.eval_return !== undefined) rows.push(["eval return", fmt(s.eval_return, 1)]);
+    rows.push(["env-steps / sec", fmt(s.env_steps_per_sec, 0)]);
+    if (s.policy_loss != null) rows.push(["policy loss", fmt(s.policy_loss, 4)]);
+    if (s.value_loss != null) rows.push(["value loss", fmt(s.value_loss, 3)]);
+    if (s.entropy != null) rows.push(["entropy", fmt(s.entropy, 3)]);
+    if (s.approx_kl != null) rows.push(["approx KL", fmt(s.approx_kl, 4)]);
+  }
+  if (D.eval) rows.push(["final deterministic eval", fmt(D.eval.mean_return, 1) + " (" + D.eval.num_episodes + " episodes)"]);
+  var tb = document.querySelector("#iter-stats tbody");
+  if (tb) {
+    tb.textContent = "";
+    rows.forEach(function (r) {
+      var tr = document.createElement("tr"), th = document.createElement("th"), td = document.createElement("td");
+      th.textContent = r[0]; td.textContent = r[1]; tr.appendChild(th); tr.appendChild(td); tb.appendChild(tr);
+    });
+  }
+  moveCursor(c.iteration);
+  $("play").textContent = state.playing ? "Pause" : "Play";
+}
+
+// Learning-curve cursor, positioned from the plot area's data-* mapping.
+var area = document.querySelector("#curve .plot-area");
+function xToPx(x) {
+  var a = area.dataset, x0 = +a.xMin, x1 = +a.xMax, t = a.xScale === "log2" ? (Math.log2(x) - Math.log2(x0)) / (Math.log2(x1) - Math.log2(x0)) : (x - x0) / (x1 - x0);
+  return +a.left + t * +a.width;
+}
+function moveCursor(it) {
+  if (!area) return;
+  var cur = area.querySelector(".cursor");
+  if (!cur) return;
+  var px = xToPx(it);
+  cur.setAttribute("x1", px); cur.setAttribute("x2", px); cur.setAttribute("visibility", "visible");
+}
+if (area) {
+  var svgEl = area.ownerSVGElement;
+  svgEl.addEventListener("click", function (ev) {
+    if (!clips.length) return;
+    var r = svgEl.getBoundingClientRect(), vb = svgEl.viewBox.baseVal;
+    var px = (ev.clientX - r.left) * vb.width / r.width;
+    var best = 0, bd = Infinity;
+    clips.forEach(function (c, i) { var d = Math.abs(xToPx(c.iteration) - px); if (d < bd) { bd = d; best = i; } });
+    select(best, 0);
+  });
+}
+
+function select(ci, f) {
+  state.clip = Math.max(0, Math.min(clips.length - 1, ci));
+  var c = clips[state.clip];
+  state.frame = c ? Math.max(0, Math.min(c.num_frames - 1, f)) : 0;
+  state.acc = 0;
+  draw(state.clip, state.frame); updateUi();
+}
+
+function tick(ts) {
+  if (state.playing && clips.length) {
+    if (state.last !== null) state.acc += Math.min(0.25, (ts - state.last) / 1000) * state.speed;
+    var steps = Math.floor(state.acc / dt);
+    if (steps > 0) {
+      state.acc -= steps * dt;
+      var c = clips[state.clip], f = state.frame + steps;
+      if (f >= c.num_frames) {
+        if ($("advance").checked) select((state.clip + 1) % clips.length, 0); else select(state.clip, 0);
+      } else select(state.clip, f);
+    }
+  }
+  state.last = ts;
+  window.requestAnimationFrame(tick);
+}
+
+$("play").addEventListener("click", function () { state.playing = !state.playing; state.last = null; updateUi(); });
+$("clip").addEventListener("input", function () { select(+this.value, 0); });
+$("frame").addEventListener("input", function () { state.playing = false; select(state.clip, +this.value); });
+$("speed").addEventListener("change", function () { state.speed = +this.value; });
+document.addEventListener("keydown", function (ev) {
+  if (ev.target && ev.target.tagName === "SELECT") return;
+  if (ev.key === " ") { ev.preventDefault(); $("play").click(); }
+  else if (ev.key === "ArrowRight") { state.playing = false; select(state.clip, state.frame + 1); }
+  else if (ev.key === "ArrowLeft") { state.playing = false; select(state.clip, state.frame - 1); }
+  else if (ev.key === "]") select(state.clip + 1, 0);
+  else if (ev.key === "[") select(state.clip - 1, 0);
+});
+window.addEventListener("resize", function () { draw(state.clip, state.frame); });
+$("clip").max = Math.max(0, clips.length - 1);
+setText("config", JSON.stringify(cfg, null, 2));
+
+// ---- self-check: draw two frames, count non-background pixels ----
+var probe = document.createElement("canvas"), pctx = probe.getContext("2d", { willReadFrequently: true });
+function nonBlank() {
+  var w = canvas.width, h = canvas.height;
+  probe.width = w; probe.height = h; pctx.drawImage(canvas, 0, 0);
+  var px = pctx.getImageData(0, 0, w, h).data, n = 0, hash = 0;
+  for (var i = 0; i < px.length; i += 4) {
+    if (Math.abs(px[i] - BG[0]) + Math.abs(px[i + 1] - BG[1]) + Math.abs(px[i + 2] - BG[2]) > 24) { n++; hash = (hash * 31 + i) | 0; }
+  }
+  return { n: n, hash: hash, total: w * h };
+}
+var check = { status: "fail", errors: [], clips: clips.length };
+try {
+  if (!clips.length) throw new Error("the recording has no clips to draw");
+  draw(0, 0);
+  var a = nonBlank();
+  var lc = clips.length - 1, lf = Math.floor((clips[lc].num_frames - 1) * 0.6);
+  if (lc === 0 && lf === 0) lf = clips[0].num_frames - 1;
+  draw(lc, lf);
+  var b = nonBlank();
+  check.nonblank_first = a.n; check.nonblank_later = b.n; check.canvas_pixels = a.total;
+  check.frames_differ = a.hash !== b.hash;
+  check.envs_shown = gridFor(clips[0].num_envs).shown;
+  check.learning_curve = !!area; check.sweep = !!document.querySelector("#sweep svg");
+  var okPixels = a.n >= 0.005 * a.total && b.n >= 0.005 * b.total;
+  check.status = okPixels && (check.frames_differ || clips[lc].num_frames === 1) ? "ok" : "fail";
+  if (!okPixels) check.reason = "canvas looks blank";
+  else if (check.status !== "ok") check.reason = "frames do not change";
+} catch (e) {
+  check.status = "fail"; check.reason = String(e && e.message || e);
+}
+check.errors = window.__hordeErrors.slice();
+if (check.errors.length) check.status = "error";
+var sc = $("selfcheck");
+sc.textContent = JSON.stringify(check);
+Object.keys(check).forEach(function (k) { if (typeof check[k] !== "object") sc.dataset[k.replace(/_([a-z])/g, function (m, l) { return l.toUpperCase(); })] = String(check[k]); });
+document.body.dataset.nonblank = String(check.nonblank_first);
+document.body.dataset.status = check.status;
+
+// Start where the URL fragment says (e.g. #clip=3&frame=40&paused), else at the start.
+var h = {};
+(location.hash || "").replace(/^#/, "").split("&").forEach(function (kv) { if (kv) { var p = kv.split("="); h[p[0]] = p.length > 1 ? p[1] : true; } });
+if (h.paused) state.playing = false;
+if (clips.length) select(parseInt(h.clip || "0", 10) || 0, parseInt(h.frame || "0", 10) || 0);
+window.requestAnimationFrame(tick);
+})();
+"###;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::{IterationStats, Recorder};
+    use crate::sweep_analysis::SweepPoint;
+
+    fn recording(with_sweep: bool) -> Recording {
+        let mut r = Recorder::new(
+            "cartpole",
+            2,
+            0.02,
+            serde_json::json!({"seed": 0, "num_envs": 4, "note": "</script><script>alert(1)</script>"}),
+        );
+        r.set_solve_threshold(Some(350.0));
+        for it in 0..3u32 {
+            r.begin_clip(&format!("iteration {it}"), it, 4).unwrap();
+            for f in 0..10 {
+                let q: Vec<f32> = (0..4)
+                    .flat_map(|e| [0.1 * e as f32, 0.02 * (f as f32 + e as f32).sin()])
+                    .collect();
+                r.push_frame_with_terminated(&q, &[f == 5, false, false, false])
+                    .unwrap();
+            }
+            r.end_clip().unwrap();
+            r.push_iteration(IterationStats {
+                iteration: it,
+                env_steps: u64::from(it + 1) * 40,
+                episode_return_mean: Some(10.0 * f64::from(it + 1)),
+                eval_return: None,
+                env_steps_per_sec: 1000.0,
+                policy_loss: Some(0.1),
+                value_loss: None,
+                entropy: None,
+                approx_kl: None,
+            })
+            .unwrap();
+        }
+        r.set_eval(400.0, 4).unwrap();
+        if with_sweep {
+            r.set_sweep(vec![
+                SweepPoint {
+                    num_envs: 16,
+                    env_steps_per_sec: 1e4,
+                },
+                SweepPoint {
+                    num_envs: 64,
+                    env_steps_per_sec: 3e4,
+                },
+            ])
+            .unwrap();
+        }
+        r.finish()
+    }
+
+    #[test]
+    fn page_is_self_contained_and_embeds_the_data() {
+        let rec = recording(true);
+        let page = render_page(&rec);
+        assert!(page.starts_with("<!DOCTYPE html>"));
+        // No external resources of any kind.
+        for bad in [
+            "src=",
+            "<link",
+            "@import",
+            "url(",
+            "fetch(",
+            "XMLHttpRequest",
+            "https://",
+        ] {
+            assert!(!page.contains(bad), "page contains {bad:?}");
+        }
+        for (i, _) in page.match_indices("http://") {
+            assert!(
+                page[i..].starts_with("http://www.w3.org/2000/svg"),
+                "{}",
+                &page[i..i + 40]
+            );
+        }
+        // The data block parses back to the same recording.
+        let start = page
+            .find("<script type=\"application/json\" id=\"horde-data\">")
+            .unwrap();
+        let body = &page[start..];
+        let json = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
+        let back = Recording::from_json(json).unwrap();
+        assert_eq!(back, rec);
+        // The hostile config string cannot close the script element.
+        assert_eq!(page.matches("</script>").count(), 3);
+        assert!(page.contains("data-series=\"episode_return\""));
+        assert!(page.contains("id=\"sweep\""));
+        assert!(page.contains("deterministic eval <strong>400.0</strong> over 4 episodes — solves"));
+        assert!(page.contains("cartpole · 4 envs learning at once"));
+        assert!(page.contains("id=\"selfcheck\""));
+        assert!(page.contains("horde · recorded run · seed 0"));
+        let mut synth = rec.clone();
+        synth.config["synthetic"] = true.into();
+        assert!(render_page(&synth).contains("synthetic test recording, not a training run"));
+    }
+
+    #[test]
+    fn optional_parts_are_left_out() {
+        let page = render_page(&recording(false));
+        assert!(!page.contains("id=\"sweep\""));
+        let mut empty = recording(false);
+        empty.clips.clear();
+        empty.iterations.clear();
+        empty.eval = None;
+        let page = render_page(&empty);
+        assert!(page.contains("has no clips"));
+        assert!(page.contains("No iteration statistics recorded"));
+    }
+}

@@ -1,0 +1,126 @@
+//! [`step_batch`]: every world of a [`Data`], many steps, all threads.
+
+use rayon::prelude::*;
+
+use crate::consts::Consts;
+use crate::data::{Block, Data};
+use crate::forward::step_consts;
+use crate::model::Model;
+use crate::real::Real;
+use crate::simd::{dispatch, Kernel};
+
+/// Blocks per rayon task. Fixed (independent of the thread count); results
+/// do not depend on it either, since worlds never interact.
+pub const CHUNK_BLOCKS: usize = 4;
+
+/// What [`step_batch`] reports.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct StepReport {
+    /// Worlds (padding excluded) whose `diverged` flag became set during
+    /// this call, ascending.
+    pub newly_diverged: Vec<usize>,
+    /// Number of diverged worlds after the call.
+    pub diverged: usize,
+}
+
+struct ChunkKernel<'a, R: Real, F> {
+    c: &'a Consts<R>,
+    blocks: &'a mut [Block<R>],
+    first_block: usize,
+    nsteps: usize,
+    ctrl: &'a F,
+}
+
+impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<'_, R, F> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        // chunk-major: each block runs all its steps while it is in cache
+        for (k, b) in self.blocks.iter_mut().enumerate() {
+            for s in 0..self.nsteps {
+                (self.ctrl)(self.first_block + k, s, b);
+                step_consts(self.c, b);
+            }
+        }
+    }
+}
+
+/// Steps every world `nsteps` times with rayon, in fixed chunks of
+/// [`CHUNK_BLOCKS`] blocks, compiled for the best instruction set
+/// ([`crate::simd::dispatch`]); `ctrl` is left as it is. Bitwise identical
+/// results for any thread count and instruction set. Returns the worlds
+/// that diverged.
+pub fn step_batch<R: Real>(m: &Model, d: &mut Data<R>, nsteps: usize) -> StepReport {
+    step_batch_with(m, d, nsteps, &|_, _, _: &mut Block<R>| {})
+}
+
+/// As [`step_batch`], with `ctrl(block, step, &mut block_data)` called
+/// before every step of every block (block index, step index within this
+/// call) to set `ctrl` (or anything else of the block's state).
+pub fn step_batch_with<R: Real, F>(
+    m: &Model,
+    d: &mut Data<R>,
+    nsteps: usize,
+    ctrl: &F,
+) -> StepReport
+where
+    F: Fn(usize, usize, &mut Block<R>) + Sync,
+{
+    debug_assert!(m.nv == d.consts.nv && m.nbody == d.consts.nbody);
+    let before: Vec<u64> = d.blocks.iter().map(|b| b.diverged_mask()).collect();
+    let c = &*d.consts;
+    d.blocks
+        .par_chunks_mut(CHUNK_BLOCKS)
+        .enumerate()
+        .for_each(|(ci, blocks)| {
+            dispatch(ChunkKernel {
+                c,
+                blocks,
+                first_block: ci * CHUNK_BLOCKS,
+                nsteps,
+                ctrl,
+            })
+        });
+    let mut rep = StepReport::default();
+    for (bi, b) in d.blocks.iter().enumerate() {
+        let new = b.diverged_mask() & !before[bi];
+        for l in 0..R::LANES {
+            let w = bi * R::LANES + l;
+            if w >= d.nworld {
+                break;
+            }
+            if b.diverged[l] {
+                rep.diverged += 1;
+            }
+            if (new >> l) & 1 != 0 {
+                rep.newly_diverged.push(w);
+            }
+        }
+    }
+    rep
+}
+
+struct ForwardKernel<'a, R: Real> {
+    c: &'a Consts<R>,
+    blocks: &'a mut [Block<R>],
+}
+
+impl<R: Real> Kernel for ForwardKernel<'_, R> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        for b in self.blocks.iter_mut() {
+            crate::forward::forward_consts(self.c, b);
+        }
+    }
+}
+
+/// mj_forward on every world (no integration), threaded like [`step_batch`].
+pub fn forward_batch<R: Real>(m: &Model, d: &mut Data<R>) {
+    debug_assert!(m.nv == d.consts.nv);
+    let c = &*d.consts;
+    d.blocks
+        .par_chunks_mut(CHUNK_BLOCKS)
+        .for_each(|blocks| dispatch(ForwardKernel { c, blocks }));
+}

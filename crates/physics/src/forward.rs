@@ -1,0 +1,113 @@
+//! `mj_forward` and `mj_step` for one block.
+
+use crate::actuation::actuation;
+use crate::consts::Consts;
+use crate::data::Block;
+use crate::integrate::euler;
+use crate::model::Model;
+use crate::passive::passive;
+use crate::real::Real;
+use crate::smooth::*;
+
+/// (qfrc_passive, qfrc_bias, qfrc_actuator, qLD) => (qfrc_smooth, qacc_smooth, qacc)
+///
+/// mj_fwdAcceleration: `qfrc_smooth = qfrc_passive - qfrc_bias +
+/// qfrc_actuator`, `qacc_smooth = M^-1 qfrc_smooth`; with no constraints
+/// `qacc = qacc_smooth` (what MuJoCo reports after `mj_step`).
+#[inline(always)]
+pub fn fwd_acceleration<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    for i in 0..c.nv {
+        b.qfrc_smooth[i] = (b.qfrc_passive[i] - b.qfrc_bias[i]) + b.qfrc_actuator[i];
+    }
+    b.qacc_smooth.copy_from_slice(&b.qfrc_smooth);
+    solve_ld(c, &b.qLD, &b.qLDiagInv, &mut b.qacc_smooth);
+    b.qacc.copy_from_slice(&b.qacc_smooth);
+}
+
+/// (qpos, qvel, ctrl) => (every derived quantity, qacc)
+///
+/// mj_forward on one block with these model constants: position stages
+/// (kinematics, com_pos, crb, make_m, factor_m), velocity stages (com_vel,
+/// passive, rne), actuation, fwd_acceleration.
+#[inline(always)]
+pub fn forward_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    kinematics(c, b);
+    com_pos(c, b);
+    crb(c, b);
+    make_m(c, b);
+    factor_m(c, b);
+    com_vel(c, b);
+    passive(c, b);
+    rne(c, b);
+    actuation(c, b);
+    fwd_acceleration(c, b);
+}
+
+/// Folds `xs` into `acc` so that a lane of `acc` ends up NaN if any of its
+/// values is NaN or infinite, and otherwise at least the largest magnitude.
+#[inline(always)]
+#[allow(clippy::eq_op)] // x - x is NaN exactly for NaN/inf x
+fn fold_bad<R: Real>(acc: R, xs: &[R]) -> R {
+    let mut acc = acc;
+    for &x in xs {
+        let a = x.abs();
+        acc = a.select_gt(acc, a, acc) + (x - x);
+    }
+    acc
+}
+
+/// Sets the sticky `diverged` flag of every lane that `acc` (from
+/// [`fold_bad`]) marks bad (NaN, or above 1e10 like `mju_isBad`).
+#[inline(always)]
+fn flag_bad<R: Real>(diverged: &mut [bool], acc: R) {
+    let m = acc.bad_mask();
+    if m != 0 {
+        for (l, d) in diverged.iter_mut().enumerate() {
+            *d |= (m >> l) & 1 != 0;
+        }
+    }
+}
+
+/// (qpos, qvel, ctrl) => (qpos, qvel, time, derived quantities of the pre-step state)
+///
+/// mj_step (Euler) with these model constants: check qpos/qvel, forward,
+/// check qacc, euler. A world whose qpos, qvel or qacc is NaN or beyond
+/// 1e10 gets its `diverged` flag set (MuJoCo warns and, unlike here, resets
+/// it); its lane keeps being simulated and never affects other lanes.
+#[inline(always)]
+pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let acc = fold_bad(R::default(), &b.qpos);
+    let acc = fold_bad(acc, &b.qvel);
+    forward_consts(c, b);
+    let acc = fold_bad(acc, &b.qacc);
+    flag_bad(&mut b.diverged, acc);
+    euler(c, b);
+}
+
+/// mj_forward on one block (no integration). The block carries its model
+/// constants (built by [`crate::Data::new`] from `m`); `m` is only checked
+/// for matching sizes in debug builds.
+#[inline(always)]
+pub fn forward<R: Real>(m: &Model, b: &mut Block<R>) {
+    debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
+    let c: *const Consts<R> = &*b.consts;
+    // SAFETY: `c` points into the heap allocation of the `Arc` held by
+    // `b.consts`, which nothing below replaces or drops (the stages never
+    // touch `b.consts`), so it stays valid and unaliased by mutation.
+    let c = unsafe { &*c };
+    forward_consts(c, b);
+}
+
+/// mj_step (Euler) on the `R::LANES` worlds of one block. `#[inline(always)]`
+/// so that it is compiled for the caller's instruction set inside
+/// [`crate::simd::dispatch`]. The block carries its model constants (built
+/// by [`crate::Data::new`] from `m`); `m` is only checked for matching sizes
+/// in debug builds.
+#[inline(always)]
+pub fn step<R: Real>(m: &Model, b: &mut Block<R>) {
+    debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
+    let c: *const Consts<R> = &*b.consts;
+    // SAFETY: as in `forward`.
+    let c = unsafe { &*c };
+    step_consts(c, b);
+}

@@ -1,0 +1,245 @@
+//! Small fixed-size spatial algebra (MuJoCo's `engine_util_spatial.c`
+//! conventions): quaternions `(w, x, y, z)`, row-major 3x3 matrices,
+//! spatial vectors `[angular; linear]`, 10-vector inertias
+//! `[I00 I11 I22 I01 I02 I12, m c, m]`. All `#[inline(always)]`.
+
+use crate::real::Real;
+
+/// `a + b`
+#[inline(always)]
+pub fn add3<R: Real>(a: [R; 3], b: [R; 3]) -> [R; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// `a - b`
+#[inline(always)]
+pub fn sub3<R: Real>(a: [R; 3], b: [R; 3]) -> [R; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `a * s`
+#[inline(always)]
+pub fn scl3<R: Real>(a: [R; 3], s: R) -> [R; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+/// `a x b`
+#[inline(always)]
+pub fn cross3<R: Real>(a: [R; 3], b: [R; 3]) -> [R; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `mat * v` (mju_mulMatVec3)
+#[inline(always)]
+pub fn mat_vec3<R: Real>(m: &[R; 9], v: [R; 3]) -> [R; 3] {
+    [
+        m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
+        m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
+        m[6] * v[0] + m[7] * v[1] + m[8] * v[2],
+    ]
+}
+
+/// `q1 * q2` (mju_mulQuat)
+#[inline(always)]
+pub fn quat_mul<R: Real>(a: [R; 4], b: [R; 4]) -> [R; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// Rotates `v` by the unit quaternion `q` (mju_rotVecQuat):
+/// `t = w v + q_xyz x v`, `v + 2 q_xyz x t`.
+#[inline(always)]
+pub fn rot_vec_quat<R: Real>(v: [R; 3], q: [R; 4]) -> [R; 3] {
+    let u = [q[1], q[2], q[3]];
+    let t = add3(scl3(v, q[0]), cross3(u, v));
+    let c = cross3(u, t);
+    let two = R::splat(2.0);
+    [v[0] + two * c[0], v[1] + two * c[1], v[2] + two * c[2]]
+}
+
+/// Rotation matrix of a unit quaternion (mju_quat2Mat).
+#[inline(always)]
+pub fn quat2mat<R: Real>(q: [R; 4]) -> [R; 9] {
+    let q00 = q[0] * q[0];
+    let q01 = q[0] * q[1];
+    let q02 = q[0] * q[2];
+    let q03 = q[0] * q[3];
+    let q11 = q[1] * q[1];
+    let q12 = q[1] * q[2];
+    let q13 = q[1] * q[3];
+    let q22 = q[2] * q[2];
+    let q23 = q[2] * q[3];
+    let q33 = q[3] * q[3];
+    let two = R::splat(2.0);
+    [
+        q00 + q11 - q22 - q33,
+        two * (q12 - q03),
+        two * (q13 + q02),
+        two * (q12 + q03),
+        q00 - q11 + q22 - q33,
+        two * (q23 - q01),
+        two * (q13 - q02),
+        two * (q23 + q01),
+        q00 - q11 - q22 + q33,
+    ]
+}
+
+/// Normalises a quaternion as mju_normalize4 does: unchanged if its norm is
+/// within mjMINVAL of 1, (1,0,0,0) if the norm is below mjMINVAL.
+#[inline(always)]
+pub fn normalize4<R: Real>(q: [R; 4]) -> [R; 4] {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let one = R::splat(1.0);
+    let z = R::default();
+    let minval = R::splat(crate::consts::MINVAL);
+    let inv = one / n;
+    let close = (n - one).abs();
+    #[inline(always)]
+    fn f<R: Real>(n: R, close: R, minval: R, inv: R, x: R, dflt: R) -> R {
+        n.select_lt(minval, dflt, close.select_gt(minval, x * inv, x))
+    }
+    [
+        f(n, close, minval, inv, q[0], one),
+        f(n, close, minval, inv, q[1], z),
+        f(n, close, minval, inv, q[2], z),
+        f(n, close, minval, inv, q[3], z),
+    ]
+}
+
+/// `(cos(a/2), axis sin(a/2))` (mju_axisAngle2Quat)
+#[inline(always)]
+pub fn axis_angle_quat<R: Real>(axis: [R; 3], angle: R) -> [R; 4] {
+    let (s, c) = (angle * R::splat(0.5)).sin_cos();
+    [c, axis[0] * s, axis[1] * s, axis[2] * s]
+}
+
+/// `dot(a, b)` of 6-vectors, summed left to right.
+#[inline(always)]
+pub fn dot6<R: Real>(a: &[R; 6], b: &[R; 6]) -> R {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+}
+
+/// `inertia * v` for a 10-vector inertia and a 6-vector motion
+/// (mju_mulInertVec).
+#[inline(always)]
+pub fn mul_inert_vec<R: Real>(i: &[R; 10], v: &[R; 6]) -> [R; 6] {
+    [
+        i[0] * v[0] + i[3] * v[1] + i[4] * v[2] - i[8] * v[4] + i[7] * v[5],
+        i[3] * v[0] + i[1] * v[1] + i[5] * v[2] + i[8] * v[3] - i[6] * v[5],
+        i[4] * v[0] + i[5] * v[1] + i[2] * v[2] - i[7] * v[3] + i[6] * v[4],
+        i[8] * v[1] - i[7] * v[2] + i[9] * v[3],
+        i[6] * v[2] - i[8] * v[0] + i[9] * v[4],
+        i[7] * v[0] - i[6] * v[1] + i[9] * v[5],
+    ]
+}
+
+/// Spatial motion cross product `vel x v` (mju_crossMotion).
+#[inline(always)]
+pub fn cross_motion<R: Real>(vel: &[R; 6], v: &[R; 6]) -> [R; 6] {
+    [
+        -vel[2] * v[1] + vel[1] * v[2],
+        vel[2] * v[0] - vel[0] * v[2],
+        -vel[1] * v[0] + vel[0] * v[1],
+        (-vel[2] * v[4] + vel[1] * v[5]) + (-vel[5] * v[1] + vel[4] * v[2]),
+        (vel[2] * v[3] - vel[0] * v[5]) + (vel[5] * v[0] - vel[3] * v[2]),
+        (-vel[1] * v[3] + vel[0] * v[4]) + (-vel[4] * v[0] + vel[3] * v[1]),
+    ]
+}
+
+/// Spatial force cross product `vel x* f` (mju_crossForce).
+#[inline(always)]
+pub fn cross_force<R: Real>(vel: &[R; 6], f: &[R; 6]) -> [R; 6] {
+    [
+        (-vel[2] * f[1] + vel[1] * f[2]) + (-vel[5] * f[4] + vel[4] * f[5]),
+        (vel[2] * f[0] - vel[0] * f[2]) + (vel[5] * f[3] - vel[3] * f[5]),
+        (-vel[1] * f[0] + vel[0] * f[1]) + (-vel[4] * f[3] + vel[3] * f[4]),
+        -vel[2] * f[4] + vel[1] * f[5],
+        vel[2] * f[3] - vel[0] * f[5],
+        -vel[1] * f[3] + vel[0] * f[4],
+    ]
+}
+
+/// Inertia of a body about a point, in world orientation (mju_inertCom):
+/// `R diag(inert) R'` plus the parallel-axis term for the COM offset
+/// `dif` (COM minus reference point), as a 10-vector.
+#[inline(always)]
+pub fn inert_com<R: Real>(inert: [R; 3], mat: &[R; 9], dif: [R; 3], mass: R) -> [R; 10] {
+    // entries (a, b) of mat diag(inert) mat'
+    #[inline(always)]
+    fn e<R: Real>(mat: &[R; 9], inert: &[R; 3], a: usize, b: usize) -> R {
+        mat[3 * a] * inert[0] * mat[3 * b]
+            + mat[3 * a + 1] * inert[1] * mat[3 * b + 1]
+            + mat[3 * a + 2] * inert[2] * mat[3 * b + 2]
+    }
+    let [dx, dy, dz] = dif;
+    [
+        e(mat, &inert, 0, 0) + mass * (dy * dy + dz * dz),
+        e(mat, &inert, 1, 1) + mass * (dx * dx + dz * dz),
+        e(mat, &inert, 2, 2) + mass * (dx * dx + dy * dy),
+        e(mat, &inert, 0, 1) - mass * dx * dy,
+        e(mat, &inert, 0, 2) - mass * dx * dz,
+        e(mat, &inert, 1, 2) - mass * dy * dz,
+        mass * dx,
+        mass * dy,
+        mass * dz,
+        mass,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotations_agree() {
+        let q = normalize4([0.9f64, 0.1, -0.3, 0.2]);
+        let m = quat2mat(q);
+        let v = [0.3, -1.2, 2.0];
+        let a = rot_vec_quat(v, q);
+        let b = mat_vec3(&m, v);
+        for k in 0..3 {
+            assert!((a[k] - b[k]).abs() < 1e-15);
+        }
+        // q * conj(q) = identity
+        let c = quat_mul(q, [q[0], -q[1], -q[2], -q[3]]);
+        assert!((c[0] - 1.0).abs() < 1e-15 && c[1].abs() < 1e-16);
+        // a 90 degree turn about z maps x to y
+        let qz = axis_angle_quat([0.0, 0.0, 1.0], std::f64::consts::FRAC_PI_2);
+        let r = rot_vec_quat([1.0, 0.0, 0.0], qz);
+        assert!(r[0].abs() < 1e-15 && (r[1] - 1.0).abs() < 1e-15, "{r:?}");
+    }
+
+    #[test]
+    fn cross_products_are_duals() {
+        // (v x m) . f = - m . (v x* f)
+        let v = [0.1, 0.2, -0.3, 0.4, 0.5, -0.6];
+        let mo = [1.0, -2.0, 0.5, 0.25, 3.0, 1.5];
+        let f = [0.7, 0.1, -0.2, 0.9, -1.1, 0.3];
+        let lhs = dot6(&cross_motion(&v, &mo), &f);
+        let rhs = -dot6(&mo, &cross_force(&v, &f));
+        assert!((lhs - rhs).abs() < 1e-14);
+    }
+
+    #[test]
+    fn inertia_of_a_point_mass() {
+        let i = inert_com(
+            [0.0; 3],
+            &quat2mat([1.0, 0.0, 0.0, 0.0]),
+            [0.0, 0.0, 2.0],
+            3.0,
+        );
+        // I = m (|d|^2 1 - d d') = diag(12, 12, 0)
+        assert_eq!(&i[..6], &[12.0, 12.0, 0.0, 0.0, 0.0, 0.0]);
+        // momentum of a pure rotation about x: linear part m (w x (-d))
+        let f = mul_inert_vec(&i, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(f, [12.0, 0.0, 0.0, 0.0, -6.0, 0.0]);
+    }
+}

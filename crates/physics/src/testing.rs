@@ -1,0 +1,280 @@
+//! Test and bench support (not a stable API; panics on malformed input):
+//! hand-built models for the unit tests and benches (the MJCF compiler lives
+//! in a crate that depends on this one), including models rebuilt from the
+//! `static` section of the MuJoCo conformance fixtures.
+#![allow(missing_docs)]
+
+use crate::model::{GeomType, JointType, Model, Opt};
+use serde_json::Value;
+
+pub struct JointSpec {
+    pub hinge: bool,
+    pub pos: [f64; 3],
+    pub axis: [f64; 3],
+    pub damping: f64,
+    pub armature: f64,
+    pub stiffness: f64,
+}
+
+pub struct BodySpec {
+    pub parent: usize,
+    pub pos: [f64; 3],
+    pub quat: [f64; 4],
+    pub mass: f64,
+    pub ipos: [f64; 3],
+    pub iquat: [f64; 4],
+    pub inertia: [f64; 3],
+    pub joints: Vec<JointSpec>,
+}
+
+/// Builds a Model; `bodies` excludes the world; actuators are
+/// (joint, gear, ctrlrange if limited).
+pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, opt: Opt) -> Model {
+    let nbody = bodies.len() + 1;
+    let mut m = Model {
+        name: "test".into(),
+        nq: 0,
+        nv: 0,
+        nu: acts.len(),
+        nbody,
+        njnt: 0,
+        ngeom: 0,
+        opt,
+        body_name: vec![String::new(); nbody],
+        body_parentid: vec![0],
+        body_rootid: vec![0],
+        body_weldid: vec![0],
+        body_jntnum: vec![0],
+        body_jntadr: vec![0],
+        body_dofnum: vec![0],
+        body_dofadr: vec![0],
+        body_pos: vec![[0.0; 3]],
+        body_quat: vec![[1.0, 0.0, 0.0, 0.0]],
+        body_ipos: vec![[0.0; 3]],
+        body_iquat: vec![[1.0, 0.0, 0.0, 0.0]],
+        body_mass: vec![0.0],
+        body_inertia: vec![[0.0; 3]],
+        jnt_name: vec![],
+        jnt_type: vec![],
+        jnt_bodyid: vec![],
+        jnt_qposadr: vec![],
+        jnt_dofadr: vec![],
+        jnt_pos: vec![],
+        jnt_axis: vec![],
+        jnt_stiffness: vec![],
+        jnt_limited: vec![],
+        jnt_range: vec![],
+        qpos0: vec![],
+        qpos_spring: vec![],
+        dof_bodyid: vec![],
+        dof_jntid: vec![],
+        dof_parentid: vec![],
+        dof_damping: vec![],
+        dof_armature: vec![],
+        geom_name: vec![],
+        geom_type: vec![],
+        geom_bodyid: vec![],
+        geom_size: vec![],
+        geom_pos: vec![],
+        geom_quat: vec![],
+        geom_contype: vec![],
+        geom_conaffinity: vec![],
+        actuator_name: vec![String::new(); acts.len()],
+        actuator_trnid: acts.iter().map(|a| a.0).collect(),
+        actuator_gear: acts.iter().map(|a| a.1).collect(),
+        actuator_ctrllimited: acts.iter().map(|a| a.2.is_some()).collect(),
+        actuator_ctrlrange: acts.iter().map(|a| a.2.unwrap_or([0.0, 0.0])).collect(),
+    };
+    // last dof of each body (None if no dofs) for dof_parentid
+    let mut last_dof: Vec<Option<usize>> = vec![None];
+    for (k, b) in bodies.into_iter().enumerate() {
+        let i = k + 1;
+        let p = b.parent;
+        m.body_parentid.push(p);
+        m.body_rootid
+            .push(if p == 0 { i } else { m.body_rootid[p] });
+        m.body_weldid.push(if b.joints.is_empty() {
+            m.body_weldid[p]
+        } else {
+            i
+        });
+        m.body_jntnum.push(b.joints.len());
+        m.body_jntadr.push(m.njnt);
+        m.body_dofnum.push(b.joints.len());
+        m.body_dofadr.push(m.nv);
+        m.body_pos.push(b.pos);
+        m.body_quat.push(b.quat);
+        m.body_ipos.push(b.ipos);
+        m.body_iquat.push(b.iquat);
+        m.body_mass.push(b.mass);
+        m.body_inertia.push(b.inertia);
+        let mut parent_dof = {
+            let mut q = p;
+            loop {
+                if let Some(d) = last_dof[q] {
+                    break Some(d);
+                }
+                if q == 0 {
+                    break None;
+                }
+                q = m.body_parentid[q];
+            }
+        };
+        for j in b.joints {
+            let id = m.njnt;
+            m.jnt_name.push(format!("j{id}"));
+            m.jnt_type.push(if j.hinge {
+                JointType::Hinge
+            } else {
+                JointType::Slide
+            });
+            m.jnt_bodyid.push(i);
+            m.jnt_qposadr.push(id);
+            m.jnt_dofadr.push(id);
+            m.jnt_pos.push(j.pos);
+            m.jnt_axis.push(j.axis);
+            m.jnt_stiffness.push(j.stiffness);
+            m.jnt_limited.push(false);
+            m.jnt_range.push([0.0, 0.0]);
+            m.qpos0.push(0.0);
+            m.qpos_spring.push(0.0);
+            m.dof_bodyid.push(i);
+            m.dof_jntid.push(id);
+            m.dof_parentid.push(parent_dof);
+            m.dof_damping.push(j.damping);
+            m.dof_armature.push(j.armature);
+            parent_dof = Some(id);
+            m.njnt += 1;
+            m.nv += 1;
+            m.nq += 1;
+        }
+        last_dof.push(parent_dof.filter(|_| m.body_dofnum[i] > 0));
+        // one geom per body, contacts off
+        m.geom_name.push(String::new());
+        m.geom_type.push(GeomType::Sphere);
+        m.geom_bodyid.push(i);
+        m.geom_size.push([0.1, 0.0, 0.0]);
+        m.geom_pos.push([0.0; 3]);
+        m.geom_quat.push([1.0, 0.0, 0.0, 0.0]);
+        m.geom_contype.push(0);
+        m.geom_conaffinity.push(0);
+        m.ngeom += 1;
+    }
+    m
+}
+
+pub fn hinge(axis: [f64; 3], damping: f64) -> JointSpec {
+    JointSpec {
+        hinge: true,
+        pos: [0.0; 3],
+        axis,
+        damping,
+        armature: 0.0,
+        stiffness: 0.0,
+    }
+}
+
+/// A single damped hinge pendulum with armature and a geared clamped motor.
+pub fn pendulum_like() -> Model {
+    let mut j = hinge([0.0, 1.0, 0.0], 0.1);
+    j.armature = 0.01;
+    build(
+        vec![BodySpec {
+            parent: 0,
+            pos: [0.0, 0.0, 2.0],
+            quat: [1.0, 0.0, 0.0, 0.0],
+            mass: 1.0,
+            ipos: [0.0, 0.0, -0.5],
+            iquat: [1.0, 0.0, 0.0, 0.0],
+            inertia: [0.1, 0.1, 0.01],
+            joints: vec![j],
+        }],
+        vec![(0, 2.0, Some([-1.0, 1.0]))],
+        Opt {
+            timestep: 0.02,
+            ..Opt::default()
+        },
+    )
+}
+
+fn arr<const N: usize>(v: &Value) -> [f64; N] {
+    core::array::from_fn(|k| v[k].as_f64().unwrap())
+}
+
+/// Rebuilds a fixture's model from its `static` section.
+pub fn from_fixture(f: &Value) -> Model {
+    let s = &f["static"];
+    let damping: Vec<f64> = s["dof_damping"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let armature: Vec<f64> = s["dof_armature"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let joints = s["joints"].as_array().unwrap();
+    let bodies = s["bodies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| {
+            let id = b["id"].as_u64().unwrap() as usize;
+            BodySpec {
+                parent: b["parentid"].as_u64().unwrap() as usize,
+                pos: arr(&b["pos"]),
+                quat: arr(&b["quat"]),
+                mass: b["mass"].as_f64().unwrap(),
+                ipos: arr(&b["ipos"]),
+                iquat: arr(&b["iquat"]),
+                inertia: arr(&b["inertia"]),
+                joints: joints
+                    .iter()
+                    .filter(|j| j["bodyid"].as_u64().unwrap() as usize == id)
+                    .map(|j| {
+                        let d = j["dofadr"].as_u64().unwrap() as usize;
+                        JointSpec {
+                            hinge: j["type"] == "hinge",
+                            pos: arr(&j["pos"]),
+                            axis: arr(&j["axis"]),
+                            damping: damping[d],
+                            armature: armature[d],
+                            stiffness: 0.0,
+                        }
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let nu = f["nu"].as_u64().unwrap() as usize;
+    let acts = (0..nu)
+        .map(|a| {
+            let lim = s["actuator_ctrllimited"][a].as_bool().unwrap();
+            (
+                s["actuator_trnid"][a].as_u64().unwrap() as usize,
+                s["actuator_gear"][a].as_f64().unwrap(),
+                lim.then(|| arr(&s["actuator_ctrlrange"][a])),
+            )
+        })
+        .collect();
+    let opt = Opt {
+        timestep: f["timestep"].as_f64().unwrap(),
+        gravity: arr(&f["gravity"]),
+        integrator: crate::model::Integrator::Euler,
+        eulerdamp: f["eulerdamp"].as_bool().unwrap(),
+    };
+    build(bodies, acts, opt)
+}
+
+/// Loads a fixture from tests/data/conformance.
+pub fn fixture(name: &str) -> Value {
+    let path = format!(
+        "{}/../../tests/data/conformance/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    serde_json::from_str(&text).unwrap()
+}

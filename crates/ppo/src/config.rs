@@ -1,0 +1,323 @@
+//! PPO hyperparameters, CleanRL's names, with validation separated from
+//! construction: [`PpoConfig::validate`] rejects an impossible config before
+//! any work starts, naming the parameter.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Errors in a PPO configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A parameter has an impossible value.
+    #[error("invalid config: {param} = {value}: {reason}")]
+    Invalid {
+        /// the parameter's name, as in the TOML file and the `--flag`
+        param: &'static str,
+        /// its value, as written
+        value: String,
+        /// why it cannot be used
+        reason: String,
+    },
+    /// The config file cannot be read.
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        /// the file
+        path: String,
+        /// the I/O error
+        source: std::io::Error,
+    },
+    /// The config file is not valid TOML for a [`PpoConfig`].
+    #[error("config file {path}: {message}")]
+    Parse {
+        /// the file
+        path: String,
+        /// the parser's message (it names the key and the line)
+        message: String,
+    },
+}
+
+/// The physics precision an environment runs in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PrecisionName {
+    /// 32-bit floats in SIMD lanes (default, fastest).
+    F32,
+    /// 64-bit floats.
+    F64,
+}
+
+/// Every PPO hyperparameter. Field names are CleanRL's and are also the keys
+/// of the TOML config file and the `--kebab-case` flags of `horde train`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// task: the environment (default "cartpole").
+    pub task: String,
+    /// seed: root of every random key (default 0).
+    pub seed: u64,
+    /// num_envs: parallel environments (default 64).
+    pub num_envs: usize,
+    /// num_steps: rollout length per iteration, per env (default 128).
+    pub num_steps: usize,
+    /// total_steps: env-step budget; iterations = total_steps / (num_envs*num_steps) (default 300000).
+    pub total_steps: usize,
+    /// learning_rate: Adam step size (default 3e-4; `lr` is accepted as an alias).
+    #[serde(alias = "lr")]
+    pub learning_rate: f64,
+    /// gamma: discount (default 0.99).
+    pub gamma: f64,
+    /// gae_lambda: GAE lambda (default 0.95).
+    pub gae_lambda: f64,
+    /// num_minibatches: minibatches per epoch (default 4).
+    pub num_minibatches: usize,
+    /// update_epochs: passes over the batch per iteration (default 4).
+    pub update_epochs: usize,
+    /// clip_coef: surrogate and value clipping range (default 0.2).
+    pub clip_coef: f64,
+    /// ent_coef: entropy bonus coefficient (default 0).
+    pub ent_coef: f64,
+    /// vf_coef: value loss coefficient (default 0.5).
+    pub vf_coef: f64,
+    /// max_grad_norm: global gradient-norm clip (default 0.5).
+    pub max_grad_norm: f64,
+    /// hidden: width of the two hidden layers of actor and critic (default 64).
+    pub hidden: usize,
+    /// eval_envs: fresh envs for the deterministic evaluation (default 64).
+    pub eval_envs: usize,
+    /// eval_steps: control steps of the deterministic evaluation (default 500).
+    pub eval_steps: usize,
+    /// precision: physics precision, "f32" or "f64" (default "f32").
+    pub precision: PrecisionName,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            task: "cartpole".into(),
+            seed: 0,
+            num_envs: 64,
+            num_steps: 128,
+            total_steps: 300_000,
+            learning_rate: 3e-4,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            num_minibatches: 4,
+            update_epochs: 4,
+            clip_coef: 0.2,
+            ent_coef: 0.0,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            hidden: 64,
+            eval_envs: 64,
+            eval_steps: 500,
+            precision: PrecisionName::F32,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// Reads a TOML file (every key optional; unknown keys are errors).
+    pub fn from_toml_file(path: &Path) -> Result<PpoConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            path: path.display().to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// batch_size = num_envs * num_steps.
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.num_steps
+    }
+
+    /// minibatch_size = batch_size / num_minibatches.
+    pub fn minibatch_size(&self) -> usize {
+        self.batch_size() / self.num_minibatches
+    }
+
+    /// num_iterations = total_steps / batch_size (rounded down, as CleanRL).
+    pub fn num_iterations(&self) -> usize {
+        self.total_steps / self.batch_size()
+    }
+
+    /// Checks every parameter; the first impossible one is reported by name.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn bad(param: &'static str, value: impl ToString, reason: &str) -> ConfigError {
+            ConfigError::Invalid {
+                param,
+                value: value.to_string(),
+                reason: reason.to_string(),
+            }
+        }
+        let positive = [
+            ("num_envs", self.num_envs),
+            ("num_steps", self.num_steps),
+            ("total_steps", self.total_steps),
+            ("num_minibatches", self.num_minibatches),
+            ("update_epochs", self.update_epochs),
+            ("hidden", self.hidden),
+            ("eval_envs", self.eval_envs),
+            ("eval_steps", self.eval_steps),
+        ];
+        for (param, v) in positive {
+            if v == 0 {
+                return Err(bad(param, v, "must be at least 1"));
+            }
+        }
+        if self.num_envs.checked_mul(self.num_steps).is_none() {
+            return Err(bad(
+                "num_steps",
+                self.num_steps,
+                "num_envs * num_steps overflows",
+            ));
+        }
+        if self.batch_size() % self.num_minibatches != 0 {
+            return Err(bad(
+                "num_minibatches",
+                self.num_minibatches,
+                &format!(
+                    "must divide the batch size num_envs * num_steps = {} * {} = {}",
+                    self.num_envs,
+                    self.num_steps,
+                    self.batch_size()
+                ),
+            ));
+        }
+        if self.total_steps < self.batch_size() {
+            return Err(bad(
+                "total_steps",
+                self.total_steps,
+                &format!(
+                    "is smaller than one iteration's batch num_envs * num_steps = {}",
+                    self.batch_size()
+                ),
+            ));
+        }
+        let finite_positive = [
+            ("learning_rate", self.learning_rate),
+            ("max_grad_norm", self.max_grad_norm),
+            ("clip_coef", self.clip_coef),
+        ];
+        for (param, v) in finite_positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(param, v, "must be a finite number > 0"));
+            }
+        }
+        let unit = [("gamma", self.gamma), ("gae_lambda", self.gae_lambda)];
+        for (param, v) in unit {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(bad(param, v, "must be in [0, 1]"));
+            }
+        }
+        let nonneg = [("ent_coef", self.ent_coef), ("vf_coef", self.vf_coef)];
+        for (param, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(param, v, "must be a finite number >= 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_give_36_iterations() {
+        let c = PpoConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.batch_size(), 8192);
+        assert_eq!(c.minibatch_size(), 2048);
+        assert_eq!(c.num_iterations(), 36);
+    }
+
+    #[test]
+    fn rejects_impossible_configs_by_name() {
+        let cases: Vec<(PpoConfig, &str)> = vec![
+            (
+                PpoConfig {
+                    num_envs: 0,
+                    ..Default::default()
+                },
+                "num_envs",
+            ),
+            (
+                PpoConfig {
+                    num_minibatches: 3,
+                    ..Default::default()
+                },
+                "num_minibatches",
+            ),
+            (
+                PpoConfig {
+                    num_minibatches: 0,
+                    ..Default::default()
+                },
+                "num_minibatches",
+            ),
+            (
+                PpoConfig {
+                    total_steps: 100,
+                    ..Default::default()
+                },
+                "total_steps",
+            ),
+            (
+                PpoConfig {
+                    learning_rate: -1.0,
+                    ..Default::default()
+                },
+                "learning_rate",
+            ),
+            (
+                PpoConfig {
+                    learning_rate: f64::NAN,
+                    ..Default::default()
+                },
+                "learning_rate",
+            ),
+            (
+                PpoConfig {
+                    gamma: 1.5,
+                    ..Default::default()
+                },
+                "gamma",
+            ),
+            (
+                PpoConfig {
+                    update_epochs: 0,
+                    ..Default::default()
+                },
+                "update_epochs",
+            ),
+        ];
+        for (c, name) in cases {
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(name), "{e}");
+        }
+    }
+
+    #[test]
+    fn toml_round_trip_and_unknown_keys() {
+        let dir = std::env::temp_dir().join(format!("horde-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.toml");
+        std::fs::write(&p, "num_envs = 16\nlearning_rate = 1e-3\n").unwrap();
+        let c = PpoConfig::from_toml_file(&p).unwrap();
+        assert_eq!(c.num_envs, 16);
+        assert_eq!(c.learning_rate, 1e-3);
+        assert_eq!(c.num_steps, 128);
+        std::fs::write(&p, "num_envz = 16\n").unwrap();
+        let e = PpoConfig::from_toml_file(&p).unwrap_err().to_string();
+        assert!(e.contains("num_envz"), "{e}");
+        let e = PpoConfig::from_toml_file(&dir.join("missing.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing.toml"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,157 @@
+//! Metrics of a run, as JSON: everything outside `timing` is a pure function
+//! of (seed, config), byte-identical whatever the thread count; everything
+//! that depends on the clock lives in `timing`.
+
+use crate::config::PpoConfig;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::Path;
+
+/// One iteration's deterministic statistics (CleanRL's metric names).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// env steps taken so far (global_step).
+    pub env_steps: u64,
+    /// charts/episode_return: mean return of the episodes that finished in
+    /// this iteration's rollout (null if none did).
+    #[serde(rename = "charts/episode_return")]
+    pub episode_return: Option<f64>,
+    /// charts/episode_length: their mean length.
+    #[serde(rename = "charts/episode_length")]
+    pub episode_length: Option<f64>,
+    /// number of episodes that finished in this rollout.
+    pub episodes: usize,
+    /// losses/policy_loss, averaged over the iteration's minibatches.
+    #[serde(rename = "losses/policy_loss")]
+    pub policy_loss: f64,
+    /// losses/value_loss.
+    #[serde(rename = "losses/value_loss")]
+    pub value_loss: f64,
+    /// losses/entropy.
+    #[serde(rename = "losses/entropy")]
+    pub entropy: f64,
+    /// losses/approx_kl.
+    #[serde(rename = "losses/approx_kl")]
+    pub approx_kl: f64,
+    /// losses/clipfrac.
+    #[serde(rename = "losses/clipfrac")]
+    pub clipfrac: f64,
+    /// losses/grad_norm: global gradient norm before clipping.
+    #[serde(rename = "losses/grad_norm")]
+    pub grad_norm: f64,
+    /// worlds that diverged (NaN/inf) and were reset so far.
+    pub diverged_worlds: u64,
+}
+
+/// Clock-dependent figures of one iteration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationTiming {
+    /// iteration number.
+    pub iteration: usize,
+    /// charts/SPS: env steps per second of this iteration (rollout + update).
+    #[serde(rename = "charts/SPS")]
+    pub sps: f64,
+    /// seconds in the rollout.
+    pub rollout_s: f64,
+    /// seconds in GAE + update.
+    pub update_s: f64,
+}
+
+/// Everything that depends on the clock or on the machine.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// the whole run, from process start to the eval line.
+    pub wall_s: f64,
+    /// env steps / seconds spent in training iterations.
+    pub env_steps_per_sec: f64,
+    /// seconds in training iterations (rollout + update).
+    pub train_s: f64,
+    /// seconds in rollouts.
+    pub rollout_s: f64,
+    /// seconds in updates.
+    pub update_s: f64,
+    /// seconds in the final evaluation.
+    pub eval_s: f64,
+    /// worker threads.
+    pub threads: usize,
+    /// per-iteration figures.
+    pub iterations: Vec<IterationTiming>,
+}
+
+/// The metrics file of `horde train --json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunMetrics {
+    /// horde version that produced the file.
+    pub horde_version: String,
+    /// the config used.
+    pub config: PpoConfig,
+    /// num_iterations.
+    pub num_iterations: usize,
+    /// batch_size.
+    pub batch_size: usize,
+    /// minibatch_size.
+    pub minibatch_size: usize,
+    /// gradient updates taken (num_iterations * update_epochs * num_minibatches).
+    pub gradient_updates: usize,
+    /// env steps taken.
+    pub env_steps: u64,
+    /// per-iteration statistics.
+    pub iterations: Vec<IterationRecord>,
+    /// mean return of the deterministic evaluation.
+    pub eval_return: f64,
+    /// each eval env's return.
+    pub eval_returns: Vec<f64>,
+    /// SHA-256 of the final policy and value parameters (little-endian f32, in
+    /// checkpoint order).
+    pub final_params_sha256: String,
+    /// clock-dependent figures.
+    pub timing: Timing,
+}
+
+/// Writes `bytes` to `path` atomically: a temp file in the same directory,
+/// flushed and synced, then renamed over the target.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temp() {
+        let dir = std::env::temp_dir().join(format!("horde-aw-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("m.json");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        assert!(write_atomic(&dir.join("no/such/dir/x"), b"x").is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,534 @@
+//! The PPO training loop: one iteration = a rollout of `num_envs x num_steps`
+//! with the current policy, GAE, then `update_epochs` passes of
+//! `num_minibatches` shuffled minibatches. Actor and critic are independent
+//! networks, so the update runs them on two cores with no cross-thread
+//! reduction besides the global gradient norm (a sum of three numbers in a
+//! fixed order): results do not depend on the thread count.
+
+use crate::config::{PpoConfig, PrecisionName};
+use crate::gae::{compute_gae, GaeInput};
+use crate::loss::{gaussian_logprob, LossCoefs};
+use crate::metrics::IterationRecord;
+use crate::net::{Net, NetWorkspaces};
+use horde_env::{BatchEnv, EnvConfig, Precision};
+use horde_rng::Key;
+use std::time::Instant;
+
+/// Errors of training.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The configuration is impossible.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The environment could not be built.
+    #[error(transparent)]
+    Env(#[from] horde_env::EnvError),
+    /// A checkpoint could not be written or read.
+    #[error("checkpoint {path}: {message}")]
+    Checkpoint {
+        /// the file
+        path: String,
+        /// what went wrong
+        message: String,
+    },
+    /// The network code reported a shape error (a bug, reported rather than panicking).
+    #[error("network: {0}")]
+    Nn(#[from] horde_nn::NnError),
+    /// The policy produced non-finite numbers (diverged training).
+    #[error("training diverged at iteration {iteration}: {what} is not finite")]
+    Diverged {
+        /// the iteration
+        iteration: usize,
+        /// the quantity
+        what: &'static str,
+    },
+}
+
+/// The stream names derived from the seed's root key.
+pub(crate) mod stream {
+    pub const INIT: u64 = 0;
+    pub const ENV: u64 = 1;
+    pub const ACTION: u64 = 2;
+    pub const SHUFFLE: u64 = 3;
+    pub const EVAL: u64 = 4;
+}
+
+/// Wall-clock split of one iteration (never part of the deterministic metrics).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct IterTiming {
+    /// seconds in the rollout (policy inference + env steps).
+    pub rollout_s: f64,
+    /// seconds in GAE and the update.
+    pub update_s: f64,
+}
+
+/// Rollout storage, `[num_steps][num_envs]` (preallocated once).
+struct Rollout {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    logprobs: Vec<f32>,
+    rewards: Vec<f32>,
+    values: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    final_values: Vec<f32>,
+    last_values: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+    // per step scratch
+    mean: Vec<f32>,
+    trunc_idx: Vec<usize>,
+    trunc_obs: Vec<f32>,
+    trunc_values: Vec<f32>,
+}
+
+/// Minibatch buffers, gathered rows (preallocated once).
+struct Minibatch {
+    idx: Vec<usize>,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    logprobs: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+    values: Vec<f32>,
+    d_mean: Vec<f32>,
+    d_value: Vec<f32>,
+    d_log_std: Vec<f32>,
+}
+
+/// A PPO run in progress: config, env, networks, optimizer, rollout storage.
+pub struct Trainer {
+    cfg: PpoConfig,
+    root: Key,
+    env: Box<dyn BatchEnv>,
+    /// The actor-critic and its optimiser state.
+    pub net: Net,
+    ws: NetWorkspaces,
+    ro: Rollout,
+    mb: Minibatch,
+    perm: Vec<usize>,
+    obs_dim: usize,
+    act_dim: usize,
+    /// iterations done so far.
+    pub iteration: usize,
+    /// env steps taken so far.
+    pub env_steps: u64,
+    /// per-iteration records so far.
+    pub records: Vec<IterationRecord>,
+}
+
+pub(crate) fn env_config(cfg: &PpoConfig, num_envs: usize) -> EnvConfig {
+    EnvConfig {
+        num_envs,
+        precision: match cfg.precision {
+            PrecisionName::F32 => Precision::F32,
+            PrecisionName::F64 => Precision::F64,
+        },
+    }
+}
+
+impl Trainer {
+    /// Validates the config, builds the env and the networks, resets the envs.
+    pub fn new(cfg: PpoConfig) -> Result<Trainer, TrainError> {
+        cfg.validate()?;
+        let root = Key::from_seed(cfg.seed);
+        let mut env = horde_env::make(&cfg.task, &env_config(&cfg, cfg.num_envs))?;
+        env.reset(root.fold_in(stream::ENV));
+        let (obs_dim, act_dim) = (env.obs_dim(), env.act_dim());
+        let net = Net::new(obs_dim, act_dim, cfg.hidden, root.fold_in(stream::INIT))?;
+        let (n, t) = (cfg.num_envs, cfg.num_steps);
+        let len = n * t;
+        let mbs = cfg.minibatch_size();
+        let ws = NetWorkspaces::new(&net, n.max(cfg.eval_envs), mbs);
+        Ok(Trainer {
+            ro: Rollout {
+                obs: vec![0.0; len * obs_dim],
+                actions: vec![0.0; len * act_dim],
+                logprobs: vec![0.0; len],
+                rewards: vec![0.0; len],
+                values: vec![0.0; len],
+                terminated: vec![false; len],
+                truncated: vec![false; len],
+                final_values: vec![0.0; len],
+                last_values: vec![0.0; n],
+                advantages: vec![0.0; len],
+                returns: vec![0.0; len],
+                mean: vec![0.0; n * act_dim],
+                trunc_idx: Vec::with_capacity(n),
+                trunc_obs: Vec::with_capacity(n * obs_dim),
+                trunc_values: vec![0.0; n],
+            },
+            mb: Minibatch {
+                idx: Vec::with_capacity(mbs),
+                obs: vec![0.0; mbs * obs_dim],
+                actions: vec![0.0; mbs * act_dim],
+                logprobs: vec![0.0; mbs],
+                advantages: vec![0.0; mbs],
+                returns: vec![0.0; mbs],
+                values: vec![0.0; mbs],
+                d_mean: vec![0.0; mbs * act_dim],
+                d_value: vec![0.0; mbs],
+                d_log_std: vec![0.0; act_dim],
+            },
+            perm: Vec::with_capacity(len),
+            cfg,
+            root,
+            env,
+            net,
+            ws,
+            obs_dim,
+            act_dim,
+            iteration: 0,
+            env_steps: 0,
+            records: Vec::new(),
+        })
+    }
+
+    /// The config this run uses.
+    pub fn config(&self) -> &PpoConfig {
+        &self.cfg
+    }
+
+    /// The training env (for recording its states).
+    pub fn env(&self) -> &dyn BatchEnv {
+        &*self.env
+    }
+
+    /// Mutable access to the training env (checkpoint restore).
+    pub(crate) fn env_mut(&mut self) -> &mut dyn BatchEnv {
+        &mut *self.env
+    }
+
+    /// Whether every iteration of the budget is done.
+    pub fn finished(&self) -> bool {
+        self.iteration >= self.cfg.num_iterations()
+    }
+
+    /// FLOPs of one iteration's GEMMs (rollout inference and update), for
+    /// reporting achieved GFLOP/s.
+    pub fn flops_per_iteration(&self) -> (f64, f64) {
+        let per_row = self.net.forward_flops_per_row();
+        let rollout = per_row * self.cfg.batch_size() as f64;
+        // forward + backward (about 2x forward) per epoch
+        let update = 3.0 * per_row * (self.cfg.batch_size() * self.cfg.update_epochs) as f64;
+        (rollout, update)
+    }
+
+    /// One full iteration: rollout, GAE, update. `on_frame` sees the env
+    /// after every control step (used by the recorder); pass `|_| {}` otherwise.
+    pub fn iterate(
+        &mut self,
+        on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
+    ) -> Result<(IterationRecord, IterTiming), TrainError> {
+        let t0 = Instant::now();
+        let (ep_sum, ep_len_sum, ep_count) = self.rollout(on_frame)?;
+        let t1 = Instant::now();
+        self.gae();
+        let stats = self.update()?;
+        let t2 = Instant::now();
+        self.iteration += 1;
+        self.env_steps += self.cfg.batch_size() as u64;
+        let rec = IterationRecord {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            episode_return: (ep_count > 0).then(|| ep_sum / ep_count as f64),
+            episode_length: (ep_count > 0).then(|| ep_len_sum / ep_count as f64),
+            episodes: ep_count,
+            policy_loss: stats[0],
+            value_loss: stats[1],
+            entropy: stats[2],
+            approx_kl: stats[3],
+            clipfrac: stats[4],
+            grad_norm: stats[5],
+            diverged_worlds: self.env.diverged_count(),
+        };
+        self.records.push(rec.clone());
+        Ok((
+            rec,
+            IterTiming {
+                rollout_s: (t1 - t0).as_secs_f64(),
+                update_s: (t2 - t1).as_secs_f64(),
+            },
+        ))
+    }
+
+    /// Collects `num_steps` control steps of every env. Returns the sum of
+    /// finished episodes' returns and lengths and their count.
+    #[allow(clippy::needless_range_loop)] // env and act-dim indices into several buffers
+    fn rollout(
+        &mut self,
+        on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
+    ) -> Result<(f64, f64, usize), TrainError> {
+        let (n, od, ad) = (self.cfg.num_envs, self.obs_dim, self.act_dim);
+        let akey = self
+            .root
+            .fold_in(stream::ACTION)
+            .fold_in(self.iteration as u64);
+        let (mut ep_sum, mut ep_len, mut ep_count) = (0.0f64, 0.0f64, 0usize);
+        for t in 0..self.cfg.num_steps {
+            let base = t * n;
+            let obs_t = &mut self.ro.obs[base * od..(base + n) * od];
+            obs_t.copy_from_slice(self.env.obs());
+            let values_t = &mut self.ro.values[base..base + n];
+            self.net
+                .infer(&mut self.ws, obs_t, n, &mut self.ro.mean, values_t)?;
+            let skey = akey.fold_in(t as u64);
+            let log_std = &self.net.log_std;
+            let actions_t = &mut self.ro.actions[base * ad..(base + n) * ad];
+            for i in 0..n {
+                for j in 0..ad {
+                    let k = i * ad + j;
+                    let z = skey.normal(k as u64) as f32;
+                    actions_t[k] = self.ro.mean[k] + log_std[j].exp() * z;
+                }
+                self.ro.logprobs[base + i] = gaussian_logprob(
+                    &actions_t[i * ad..(i + 1) * ad],
+                    &self.ro.mean[i * ad..(i + 1) * ad],
+                    log_std,
+                );
+            }
+            let step = self.env.step(actions_t);
+            self.ro.rewards[base..base + n].copy_from_slice(step.reward);
+            self.ro.terminated[base..base + n].copy_from_slice(step.terminated);
+            self.ro.truncated[base..base + n].copy_from_slice(step.truncated);
+            self.ro.trunc_idx.clear();
+            self.ro.trunc_obs.clear();
+            for i in 0..n {
+                if step.terminated[i] || step.truncated[i] {
+                    ep_sum += step.episode_return[i] as f64;
+                    ep_len += step.episode_length[i] as f64;
+                    ep_count += 1;
+                }
+                if step.truncated[i] && !step.terminated[i] {
+                    self.ro.trunc_idx.push(i);
+                    self.ro
+                        .trunc_obs
+                        .extend_from_slice(&step.final_obs[i * od..(i + 1) * od]);
+                }
+                self.ro.final_values[base + i] = 0.0;
+            }
+            let m = self.ro.trunc_idx.len();
+            if m > 0 {
+                self.net.critic_values(
+                    &mut self.ws,
+                    &self.ro.trunc_obs,
+                    m,
+                    &mut self.ro.trunc_values[..m],
+                )?;
+                for (k, &i) in self.ro.trunc_idx.iter().enumerate() {
+                    self.ro.final_values[base + i] = self.ro.trunc_values[k];
+                }
+            }
+            on_frame(&*self.env, &self.ro.terminated[base..base + n]);
+        }
+        let obs = self.env.obs();
+        self.net
+            .critic_values(&mut self.ws, obs, n, &mut self.ro.last_values)?;
+        Ok((ep_sum, ep_len, ep_count))
+    }
+
+    fn gae(&mut self) {
+        let input = GaeInput {
+            num_envs: self.cfg.num_envs,
+            rewards: &self.ro.rewards,
+            values: &self.ro.values,
+            terminated: &self.ro.terminated,
+            truncated: &self.ro.truncated,
+            final_values: &self.ro.final_values,
+            last_values: &self.ro.last_values,
+        };
+        compute_gae(
+            &input,
+            self.cfg.gamma as f32,
+            self.cfg.gae_lambda as f32,
+            &mut self.ro.advantages,
+            &mut self.ro.returns,
+        );
+    }
+
+    /// update_epochs x num_minibatches steps of Adam on the PPO loss. Returns
+    /// means of (pg_loss, v_loss, entropy, approx_kl, clipfrac, grad_norm).
+    fn update(&mut self) -> Result<[f64; 6], TrainError> {
+        let cfg = &self.cfg;
+        let (od, ad) = (self.obs_dim, self.act_dim);
+        let batch = cfg.batch_size();
+        let mbs = cfg.minibatch_size();
+        let coefs = LossCoefs {
+            clip_coef: cfg.clip_coef as f32,
+            ent_coef: cfg.ent_coef as f32,
+            vf_coef: cfg.vf_coef as f32,
+        };
+        let lr = cfg.learning_rate as f32;
+        let max_norm = cfg.max_grad_norm as f32;
+        let skey = self
+            .root
+            .fold_in(stream::SHUFFLE)
+            .fold_in(self.iteration as u64);
+        let mut sums = [0.0f64; 6];
+        let mut count = 0usize;
+        for epoch in 0..cfg.update_epochs {
+            skey.fold_in(epoch as u64)
+                .permutation(&mut self.perm, batch);
+            for chunk in self.perm.chunks(mbs) {
+                let mb = &mut self.mb;
+                mb.idx.clear();
+                mb.idx.extend_from_slice(chunk);
+                for (r, &k) in mb.idx.iter().enumerate() {
+                    mb.obs[r * od..(r + 1) * od]
+                        .copy_from_slice(&self.ro.obs[k * od..(k + 1) * od]);
+                    mb.actions[r * ad..(r + 1) * ad]
+                        .copy_from_slice(&self.ro.actions[k * ad..(k + 1) * ad]);
+                    mb.logprobs[r] = self.ro.logprobs[k];
+                    mb.advantages[r] = self.ro.advantages[k];
+                    mb.returns[r] = self.ro.returns[k];
+                    mb.values[r] = self.ro.values[k];
+                }
+                let s = self.net.train_step(
+                    &mut self.ws,
+                    TrainBatch {
+                        rows: mbs,
+                        obs: &mb.obs,
+                        actions: &mb.actions,
+                        logprobs: &mb.logprobs,
+                        advantages: &mb.advantages,
+                        returns: &mb.returns,
+                        values: &mb.values,
+                    },
+                    coefs,
+                    lr,
+                    max_norm,
+                    (&mut mb.d_mean, &mut mb.d_value, &mut mb.d_log_std),
+                )?;
+                if !(s.pg_loss.is_finite() && s.v_loss.is_finite() && s.grad_norm.is_finite()) {
+                    return Err(TrainError::Diverged {
+                        iteration: self.iteration + 1,
+                        what: "the loss or its gradient",
+                    });
+                }
+                let vals = [
+                    s.pg_loss,
+                    s.v_loss,
+                    s.entropy,
+                    s.approx_kl,
+                    s.clipfrac,
+                    s.grad_norm,
+                ];
+                for (acc, v) in sums.iter_mut().zip(vals) {
+                    *acc += v as f64;
+                }
+                count += 1;
+            }
+        }
+        Ok(sums.map(|x| x / count as f64))
+    }
+
+    /// Deterministic evaluation: the mean action on `eval_envs` fresh envs
+    /// for up to `eval_steps` control steps; the mean return (steps survived,
+    /// the terminating step included). `on_frame` sees every step.
+    pub fn evaluate(
+        &mut self,
+        on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
+    ) -> Result<EvalResult, TrainError> {
+        evaluate_policy(&self.cfg, &self.net, &mut self.ws, self.root, on_frame)
+    }
+
+    /// [`Trainer::evaluate`] with other eval sizes (validated like the config).
+    pub fn evaluate_with(
+        &mut self,
+        eval_envs: Option<usize>,
+        eval_steps: Option<usize>,
+        on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
+    ) -> Result<EvalResult, TrainError> {
+        let cfg = PpoConfig {
+            eval_envs: eval_envs.unwrap_or(self.cfg.eval_envs),
+            eval_steps: eval_steps.unwrap_or(self.cfg.eval_steps),
+            ..self.cfg.clone()
+        };
+        cfg.validate()?;
+        evaluate_policy(&cfg, &self.net, &mut self.ws, self.root, on_frame)
+    }
+}
+
+/// Result of a deterministic evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalResult {
+    /// mean return over the eval envs.
+    pub mean_return: f64,
+    /// each env's return.
+    pub returns: Vec<f64>,
+}
+
+/// One gathered minibatch for [`Net::train_step`].
+pub struct TrainBatch<'a> {
+    /// rows in the minibatch.
+    pub rows: usize,
+    /// observations `[rows * obs_dim]`.
+    pub obs: &'a [f32],
+    /// actions `[rows * act_dim]`.
+    pub actions: &'a [f32],
+    /// rollout log-probabilities `[rows]`.
+    pub logprobs: &'a [f32],
+    /// raw GAE advantages `[rows]`.
+    pub advantages: &'a [f32],
+    /// returns `[rows]`.
+    pub returns: &'a [f32],
+    /// rollout values `[rows]`.
+    pub values: &'a [f32],
+}
+
+pub(crate) fn evaluate_policy(
+    cfg: &PpoConfig,
+    net: &Net,
+    ws: &mut NetWorkspaces,
+    root: Key,
+    on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
+) -> Result<EvalResult, TrainError> {
+    let n = cfg.eval_envs;
+    let mut env = horde_env::make(&cfg.task, &env_config(cfg, n))?;
+    env.reset(root.fold_in(stream::EVAL));
+    let ad = env.act_dim();
+    let mut mean = vec![0.0f32; n * ad];
+    let mut values = vec![0.0f32; n];
+    let mut alive = vec![true; n];
+    let mut ret = vec![0.0f64; n];
+    let mut obs = vec![0.0f32; n * env.obs_dim()];
+    let mut terminated = vec![false; n];
+    on_frame(&*env, &terminated);
+    for _ in 0..cfg.eval_steps {
+        obs.copy_from_slice(env.obs());
+        net.infer(ws, &obs, n, &mut mean, &mut values)?;
+        let step = env.step(&mean);
+        terminated.copy_from_slice(step.terminated);
+        for i in 0..n {
+            if alive[i] {
+                ret[i] += 1.0;
+                if step.terminated[i] || step.truncated[i] {
+                    alive[i] = false;
+                }
+            }
+        }
+        on_frame(&*env, &terminated);
+        if alive.iter().all(|a| !a) {
+            break;
+        }
+    }
+    Ok(EvalResult {
+        mean_return: ret.iter().sum::<f64>() / n as f64,
+        returns: ret,
+    })
+}
+
+/// Convenience: the whole run (training then evaluation) with a callback per
+/// iteration.
+pub fn train(
+    cfg: PpoConfig,
+    on_iteration: &mut dyn FnMut(&IterationRecord, &IterTiming),
+) -> Result<(Trainer, EvalResult), TrainError> {
+    let mut trainer = Trainer::new(cfg)?;
+    while !trainer.finished() {
+        let (rec, timing) = trainer.iterate(&mut |_, _| {})?;
+        on_iteration(&rec, &timing);
+    }
+    let eval = trainer.evaluate(&mut |_, _| {})?;
+    Ok((trainer, eval))
+}

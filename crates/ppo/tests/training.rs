@@ -1,0 +1,88 @@
+//! PPO end to end on cartpole: learning, thread-count determinism, resume.
+
+use horde_ppo::{checkpoint, PpoConfig, Trainer};
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+fn small(seed: u64) -> PpoConfig {
+    PpoConfig {
+        seed,
+        num_envs: 16,
+        num_steps: 64,
+        total_steps: 16 * 64 * 4,
+        eval_envs: 8,
+        eval_steps: 100,
+        ..PpoConfig::default()
+    }
+}
+
+fn run(cfg: PpoConfig) -> (String, Vec<horde_ppo::IterationRecord>, f64) {
+    let (t, eval) = horde_ppo::train(cfg, &mut |_, _| {}).unwrap();
+    (t.net.params_sha256(), t.records.clone(), eval.mean_return)
+}
+
+#[test]
+fn same_seed_same_bits_for_1_and_2_threads() {
+    let a = pool(1).install(|| run(small(3)));
+    let b = pool(2).install(|| run(small(3)));
+    assert_eq!(a, b);
+    let c = pool(2).install(|| run(small(4)));
+    assert_ne!(a.0, c.0, "different seeds must give different parameters");
+}
+
+#[test]
+fn resume_continues_bit_for_bit() {
+    let cfg = small(7);
+    let straight = run(cfg.clone());
+    let dir = std::env::temp_dir().join(format!("horde-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("ckpt.safetensors");
+    let mut t = Trainer::new(cfg.clone()).unwrap();
+    t.iterate(&mut |_, _| {}).unwrap();
+    t.iterate(&mut |_, _| {}).unwrap();
+    checkpoint::save(&t, &path).unwrap();
+    drop(t);
+    let mut t = checkpoint::load(&path, None).unwrap();
+    assert_eq!(t.iteration, 2);
+    while !t.finished() {
+        t.iterate(&mut |_, _| {}).unwrap();
+    }
+    let eval = t.evaluate(&mut |_, _| {}).unwrap();
+    assert_eq!(
+        (t.net.params_sha256(), t.records.clone(), eval.mean_return),
+        straight
+    );
+    // A different config is refused.
+    let other = PpoConfig {
+        learning_rate: 1e-3,
+        ..cfg
+    };
+    let e = checkpoint::load(&path, Some(other))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("only total_steps"), "{e}");
+    std::fs::write(&path, b"not a checkpoint").unwrap();
+    assert!(checkpoint::load(&path, None).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn learns_well_above_random() {
+    // Random actions survive about 27 control steps on average.
+    let cfg = PpoConfig {
+        total_steps: 150_000,
+        ..PpoConfig::default()
+    };
+    let (_, records, eval) = run(cfg);
+    let first = records[0].episode_return.unwrap();
+    let last = records.last().unwrap().episode_return.unwrap();
+    assert!(first < 40.0, "first iteration return {first}");
+    assert!(last > 2.0 * first, "training return {first} -> {last}");
+    assert!(eval > 100.0, "eval return {eval}");
+}

@@ -1,0 +1,266 @@
+//! MuJoCo conformance of the whole pipeline: every shared fixture's model
+//! compiled from its MJCF by `horde_mjcf`, every case replayed as one batch
+//! through the batched engine, against the tolerances recommended in
+//! tests/data/conformance/README.md. Plus thread-count determinism and
+//! divergence isolation on compiled models, and the `horde conformance`
+//! command line.
+
+use horde_physics::conformance::{replay, Fixture, Report};
+use horde_physics::{step_batch_with, Block, Data, F32x16, F64x8, Model, Real};
+use std::path::PathBuf;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// (model, float32 bound over steps 1-100, float32 bound over 1-300)
+const MODELS: [(&str, f64, f64); 4] = [
+    ("pendulum", 1e-5, 1e-5),
+    ("acrobot", 1e-4, 1e-4),
+    ("cartpole", 1e-5, 1e-3),
+    ("cartpole_double", 1e-4, 5e-3),
+];
+
+fn model_path(name: &str) -> PathBuf {
+    PathBuf::from(format!("{ROOT}/assets/models/{name}.xml"))
+}
+
+fn fixture_path(name: &str) -> PathBuf {
+    PathBuf::from(format!("{ROOT}/tests/data/conformance/{name}.json"))
+}
+
+fn load(name: &str) -> (Model, Fixture) {
+    let m = horde_mjcf::load_file(&model_path(name)).expect("model compiles");
+    let text = std::fs::read_to_string(fixture_path(name)).unwrap();
+    (m, Fixture::parse(&text).unwrap())
+}
+
+fn check(name: &str, r: &Report, init: f64, b100: f64, ball: f64) {
+    eprintln!("{name} {}: {r:?}", r.precision);
+    assert_eq!((r.cases, r.steps), (6, 300));
+    assert!(r.initial.max() <= init, "{name}: initial {:?}", r.initial);
+    assert!(
+        r.max_scaled_error_100.max() <= b100,
+        "{name}: {:?}",
+        r.max_scaled_error_100
+    );
+    assert!(
+        r.max_scaled_error.max() <= ball,
+        "{name}: {:?}",
+        r.max_scaled_error
+    );
+}
+
+#[test]
+fn f64_matches_mujoco_within_recommended_tolerances() {
+    for (name, _, _) in MODELS {
+        let (m, f) = load(name);
+        let lanes = replay::<F64x8>(&m, &f).unwrap();
+        check(name, &lanes, 1e-12, 1e-12, 1e-9);
+        // the scalar f64 path gives the same bits
+        assert_eq!(replay::<f64>(&m, &f).unwrap(), lanes, "{name}");
+    }
+}
+
+#[test]
+fn f32_matches_mujoco_within_float32_bounds() {
+    for (name, b100, ball) in MODELS {
+        let (m, f) = load(name);
+        let lanes = replay::<F32x16>(&m, &f).unwrap();
+        check(name, &lanes, 1e-5, b100, ball);
+        assert_eq!(replay::<f32>(&m, &f).unwrap(), lanes, "{name}");
+    }
+}
+
+fn random_states<R: Real>(m: &Model, n: usize) -> Data<R> {
+    let mut d = Data::<R>::new(m, n).unwrap();
+    let key = horde_rng::Key::from_seed(7);
+    for w in 0..n {
+        let k = key.fold_in(w as u64);
+        let q: Vec<f64> = (0..m.nq)
+            .map(|i| k.uniform_range(i as u64, -0.3, 0.3))
+            .collect();
+        let v: Vec<f64> = (0..m.nv)
+            .map(|i| k.uniform_range(100 + i as u64, -0.3, 0.3))
+            .collect();
+        d.set_world(w, &q, &v);
+    }
+    d
+}
+
+fn random_ctrl<R: Real>(bi: usize, s: usize, b: &mut Block<R>) {
+    let key = horde_rng::Key::from_seed(11);
+    for (a, u) in b.ctrl.iter_mut().enumerate() {
+        *u = R::from_f64_lanes(|l| {
+            let w = (bi * R::LANES + l) as u64;
+            key.fold_in(w).uniform_range((s * 8 + a) as u64, -1.5, 1.5)
+        });
+    }
+}
+
+fn bits<R: Real>(d: &Data<R>) -> Vec<u64> {
+    (0..d.nworld)
+        .flat_map(|w| d.qpos(w).into_iter().chain(d.qvel(w)).chain(d.qacc(w)))
+        .map(f64::to_bits)
+        .collect()
+}
+
+fn run_with_threads<R: Real>(m: &Model, threads: usize) -> Vec<u64> {
+    let mut d = random_states::<R>(m, 16 * 11 + 5);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| step_batch_with(m, &mut d, 40, &random_ctrl));
+    bits(&d)
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let (m, _) = load("cartpole_double");
+    let one = run_with_threads::<F32x16>(&m, 1);
+    assert_eq!(one, run_with_threads::<F32x16>(&m, 2));
+    assert_eq!(one, run_with_threads::<F32x16>(&m, 4));
+    let one = run_with_threads::<F64x8>(&m, 1);
+    assert_eq!(one, run_with_threads::<F64x8>(&m, 2));
+    assert_eq!(one, run_with_threads::<F64x8>(&m, 4));
+}
+
+#[test]
+fn a_nan_world_leaves_the_others_bitwise_unchanged() {
+    let (m, _) = load("cartpole");
+    let n = 50;
+    let mut clean = random_states::<F32x16>(&m, n);
+    let mut dirty = clean.clone();
+    dirty.set_qvel(21, &[f64::NAN, 0.0]);
+    step_batch_with(&m, &mut clean, 30, &random_ctrl);
+    let rep = step_batch_with(&m, &mut dirty, 30, &random_ctrl);
+    assert_eq!(rep.newly_diverged, vec![21]);
+    assert!(dirty.diverged(21) && !clean.diverged(21));
+    for w in 0..n {
+        let a: Vec<u64> = clean
+            .qpos(w)
+            .into_iter()
+            .chain(clean.qvel(w))
+            .map(f64::to_bits)
+            .collect();
+        let b: Vec<u64> = dirty
+            .qpos(w)
+            .into_iter()
+            .chain(dirty.qvel(w))
+            .map(f64::to_bits)
+            .collect();
+        assert_eq!(a == b, w != 21, "world {w}");
+    }
+}
+
+fn horde(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_horde"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn conformance_command_prints_the_report() {
+    let f = fixture_path("pendulum");
+    let m = model_path("pendulum");
+    let out = horde(&[
+        "conformance",
+        f.to_str().unwrap(),
+        "--model",
+        m.to_str().unwrap(),
+        "--precision",
+        "f32",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["precision"], "f32");
+    assert_eq!(v["cases"], 6);
+    assert_eq!(v["steps"], 300);
+    for k in [
+        "M",
+        "qfrc_bias",
+        "qfrc_passive",
+        "qfrc_actuator",
+        "xpos",
+        "xipos",
+    ] {
+        let e = v["initial"][k].as_f64().unwrap();
+        assert!(e <= 1e-5, "{k}: {e}");
+    }
+    for k in ["qpos", "qvel", "qacc"] {
+        assert!(v["max_scaled_error"][k].as_f64().unwrap() <= 1e-5);
+        assert!(v["max_scaled_error_100"][k].as_f64().unwrap() <= 1e-5);
+    }
+    // a fixture replayed on the wrong model is an error, not a panic
+    let wrong = model_path("cartpole");
+    let out = horde(&[
+        "conformance",
+        f.to_str().unwrap(),
+        "--model",
+        wrong.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not match"));
+    let out = horde(&[
+        "conformance",
+        "no/such/file.json",
+        "--model",
+        m.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read fixture"));
+}
+
+#[test]
+fn bench_physics_command_reports_every_size() {
+    let m = model_path("cartpole");
+    let out = horde(&[
+        "bench",
+        "physics",
+        "--model",
+        m.to_str().unwrap(),
+        "--num-envs",
+        "16,40",
+        "--steps",
+        "5",
+        "--warmup",
+        "1",
+        "--threads",
+        "2",
+        "--precision",
+        "f64",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["precision"], "f64");
+    assert_eq!(v["threads"], 2);
+    assert!(v["flops_per_step"].as_u64().unwrap() > 500);
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (r, n) in rows.iter().zip([16, 40]) {
+        assert_eq!(r["num_envs"], n);
+        assert_eq!(r["steps"], 5);
+        assert!(r["steps_per_sec"].as_f64().unwrap() > 0.0);
+        assert_eq!(r["diverged"], 0);
+    }
+    let out = horde(&[
+        "bench",
+        "physics",
+        "--model",
+        m.to_str().unwrap(),
+        "--num-envs",
+        "0",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("at least 1"));
+}

@@ -1,0 +1,196 @@
+//! `horde train` / `horde eval` end to end through the binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn horde(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_horde"))
+        .args(args)
+        .output()
+        .expect("run horde")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("horde-train-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SMALL: &[&str] = &[
+    "train",
+    "--num-envs",
+    "16",
+    "--num-steps",
+    "32",
+    "--total-steps",
+    "2048",
+    "--eval-envs",
+    "8",
+    "--eval-steps",
+    "60",
+];
+
+fn run_ok(extra: &[&str]) -> String {
+    let mut args = SMALL.to_vec();
+    args.extend_from_slice(extra);
+    let out = horde(&args);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{args:?}: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+/// The metrics without the clock-dependent `timing` object.
+fn deterministic_part(path: &Path) -> String {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let timing = v.as_object_mut().unwrap().remove("timing").expect("timing");
+    for key in ["wall_s", "env_steps_per_sec", "threads", "iterations"] {
+        assert!(timing.get(key).is_some(), "timing.{key}");
+    }
+    serde_json::to_string(&v).unwrap()
+}
+
+#[test]
+fn metrics_are_byte_identical_for_1_and_2_threads() {
+    let d = tmpdir("threads");
+    let (a, b) = (d.join("a.json"), d.join("b.json"));
+    let out = run_ok(&["--threads", "1", "--json", a.to_str().unwrap()]);
+    assert!(out.contains("iter   1/4"), "{out}");
+    assert!(out.contains("eval: mean return"), "{out}");
+    run_ok(&["--threads", "2", "--json", b.to_str().unwrap()]);
+    let (ja, jb) = (deterministic_part(&a), deterministic_part(&b));
+    assert_eq!(ja, jb);
+    let v: serde_json::Value = serde_json::from_str(&ja).unwrap();
+    for key in [
+        "config",
+        "iterations",
+        "eval_return",
+        "num_iterations",
+        "env_steps",
+        "final_params_sha256",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["num_iterations"], 4);
+    assert_eq!(v["config"]["num_envs"], 16);
+    let it = &v["iterations"][0];
+    for key in [
+        "charts/episode_return",
+        "losses/approx_kl",
+        "losses/clipfrac",
+        "losses/entropy",
+        "losses/value_loss",
+    ] {
+        assert!(it.get(key).is_some(), "iterations[0] missing {key}");
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn save_eval_and_resume_match_the_uninterrupted_run() {
+    let d = tmpdir("resume");
+    let (full, ck, resumed) = (
+        d.join("full.json"),
+        d.join("ck.safetensors"),
+        d.join("r.json"),
+    );
+    run_ok(&[
+        "--json",
+        full.to_str().unwrap(),
+        "--save",
+        d.join("final.st").to_str().unwrap(),
+    ]);
+    let out = run_ok(&["--stop-after", "2", "--save", ck.to_str().unwrap()]);
+    assert!(out.contains("stopped after iteration 2 of 4"), "{out}");
+    let out = horde(&[
+        "train",
+        "--resume",
+        ck.to_str().unwrap(),
+        "--json",
+        resumed.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(deterministic_part(&full), deterministic_part(&resumed));
+    // eval --load reproduces the final eval of the run that saved it.
+    let out = horde(&[
+        "eval",
+        "--load",
+        d.join("final.st").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&full).unwrap()).unwrap();
+    assert_eq!(e["eval_return"], m["eval_return"]);
+    // A corrupt checkpoint is a clear error.
+    std::fs::write(&ck, b"garbage").unwrap();
+    let out = horde(&["eval", "--load", ck.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("ck.safetensors"));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn impossible_configs_are_rejected_before_any_work() {
+    let d = tmpdir("bad");
+    let cfg = d.join("c.toml");
+    std::fs::write(&cfg, "num_envs = 16\nnum_stepz = 3\n").unwrap();
+    let missing = d.join("missing.toml");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--num-minibatches", "3"], "num_minibatches"),
+        (vec!["--num-envs", "0"], "num_envs"),
+        (vec!["--total-steps", "10"], "total_steps"),
+        (vec!["--task", "nope"], "nope"),
+        (vec!["--config", cfg.to_str().unwrap()], "num_stepz"),
+        (vec!["--config", missing.to_str().unwrap()], "missing.toml"),
+        (vec!["--threads", "0"], "threads"),
+    ];
+    for (extra, needle) in cases {
+        let mut args = SMALL.to_vec();
+        args.extend_from_slice(&extra);
+        let out = horde(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{extra:?} should fail");
+        assert!(stderr.contains(needle), "{extra:?}: {stderr}");
+        assert!(
+            !String::from_utf8_lossy(&out.stdout).contains("iter "),
+            "{extra:?} did work"
+        );
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn config_file_is_used_and_flags_override_it() {
+    let d = tmpdir("cfg");
+    let cfg = d.join("c.toml");
+    std::fs::write(&cfg, "num_envs = 8\nlearning_rate = 1e-3\ngamma = 0.9\n").unwrap();
+    let j = d.join("m.json");
+    run_ok(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--gamma",
+        "0.95",
+        "--json",
+        j.to_str().unwrap(),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&j).unwrap()).unwrap();
+    // SMALL passes --num-envs 16, which overrides the file's 8.
+    assert_eq!(v["config"]["num_envs"], 16);
+    assert_eq!(v["config"]["learning_rate"], 1e-3);
+    assert_eq!(v["config"]["gamma"], 0.95);
+    std::fs::remove_dir_all(&d).ok();
+}
