@@ -7,6 +7,14 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// Every test here runs real workloads through the binary; they take turns,
+/// so the throughput comparison is not disturbed by its neighbours.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn horde(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_horde"))
         .args(args)
@@ -121,6 +129,7 @@ fn row(rows: &[serde_json::Value], n: u64) -> &serde_json::Value {
 
 #[test]
 fn sweep_prints_table_and_writes_json_and_svg() {
+    let _serial = serial();
     let d = temp_dir("sweep");
     let (json, svg) = (d.join("sweep.json"), d.join("sweep.svg"));
     let out = ok(&horde(&[
@@ -194,6 +203,7 @@ fn sweep_prints_table_and_writes_json_and_svg() {
 
 #[test]
 fn tradeoff_prints_table_and_writes_json_and_svg() {
+    let _serial = serial();
     let d = temp_dir("tradeoff");
     let (json, svg) = (d.join("t.json"), d.join("t.svg"));
     let args = |threads: &'static str| {
@@ -267,6 +277,7 @@ fn tradeoff_prints_table_and_writes_json_and_svg() {
 
 #[test]
 fn impossible_combinations_are_rejected_up_front() {
+    let _serial = serial();
     let d = temp_dir("reject");
     let json = d.join("never.json");
     // A 300k budget is less than one iteration of 4096 envs x 128 steps.
@@ -319,6 +330,7 @@ const TINY_TRAIN: &str = "--total-steps 2048 --num-envs 16 --eval-envs 4 --eval-
 
 #[test]
 fn wallclock_upserts_its_tier_and_rewrites_the_readme_table() {
+    let _serial = serial();
     let d = temp_dir("wallclock");
     let (csv, readme) = (d.join("wallclock.csv"), d.join("README.md"));
     let csv_before = "tier,device,wall_s,status,measured_at,horde_version\n\
@@ -399,6 +411,7 @@ fn wallclock_upserts_its_tier_and_rewrites_the_readme_table() {
 
 #[test]
 fn wallclock_failures_write_nothing() {
+    let _serial = serial();
     let d = temp_dir("wallclock-fail");
     let (csv, readme) = (d.join("wallclock.csv"), d.join("README.md"));
     let csv_before = "tier,device,wall_s,status,measured_at,horde_version\ngpu-1x,GPU,,pending,,\n";
@@ -456,6 +469,7 @@ fn wallclock_failures_write_nothing() {
 
 #[test]
 fn wallclock_starts_a_new_table_with_pending_gpu_tiers() {
+    let _serial = serial();
     let d = temp_dir("wallclock-new");
     let csv = d.join("wallclock.csv");
     ok(&horde(&[
@@ -487,19 +501,17 @@ fn wallclock_starts_a_new_table_with_pending_gpu_tiers() {
     std::fs::remove_dir_all(&d).ok();
 }
 
-/// Predict, then run: on a CPU, 256 envs amortise the per-step overhead that
-/// 16 envs pay, so whole PPO iterations run faster (shape only). Three sweeps
-/// are taken and each num_envs keeps its best, so that load from other
-/// processes during one sweep does not decide the comparison.
-///
-/// Ignored for now: on the shared 2-core build machine the measured shape is
-/// flat (the update, about 85 % of an iteration, costs as much or more per
-/// env step at 256 envs' 8192-row minibatches as at 16 envs' 512-row ones),
-/// and 16 envs often come out ahead. See docs/experiments.md. Run it with
-/// `cargo test --release --test experiments_cli -- --ignored`.
+/// Predict, then run: 256 envs run whole PPO iterations faster than 16
+/// (shape only): the per-step and per-minibatch fixed costs (policy
+/// inference on a handful of rows, thread hand-offs) are amortised over more
+/// envs, and the fused, block-by-block update keeps its cost per env step
+/// flat as minibatches grow. Three sweeps are taken and each num_envs keeps
+/// its best, so that load from other processes during one sweep does not
+/// decide the comparison.
 #[test]
-#[ignore = "the prediction does not hold on the 2-core build machine yet (see docs/experiments.md)"]
+#[cfg_attr(debug_assertions, ignore = "real training runs: run with --release")]
 fn predict_then_run_256_envs_outrun_16() {
+    let _serial = serial();
     let d = temp_dir("predict-sweep");
     let json = d.join("sweep.json");
     let mut best = [0.0f64; 2];
@@ -538,6 +550,7 @@ fn predict_then_run_256_envs_outrun_16() {
 #[test]
 #[cfg_attr(debug_assertions, ignore = "real training runs: run with --release")]
 fn predict_then_run_64_envs_learn_more_than_256_at_300k() {
+    let _serial = serial();
     let d = temp_dir("predict-tradeoff");
     let json = d.join("tradeoff.json");
     ok(&horde(&[

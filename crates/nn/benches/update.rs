@@ -1,12 +1,13 @@
 //! One PPO minibatch update of the CleanRL actor-critic (obs 5, act 1,
 //! hidden 64, 2048 rows): forward_train + backward of actor and critic,
-//! global-norm clip, Adam. Also batched inference for the rollout.
+//! global-norm clip, Adam (also with the fused `Mlp::train_fused` pass).
+//! Also batched inference for the rollout.
 //!
 //! Throughput is reported as elements/s with one element = one FLOP of the
 //! GEMM-equivalent work ([`Mlp::train_flops`]), i.e. `Gelem/s` = GFLOP/s.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use horde_nn::{clip_grad_norm, ActorCritic, Adam, Mlp, TrainWorkspace, Workspace};
+use horde_nn::{clip_grad_norm, ActorCritic, Adam, FusedWorkspace, Mlp, TrainWorkspace, Workspace};
 use horde_rng::Key;
 use std::time::Duration;
 
@@ -26,6 +27,8 @@ struct Update {
     d_value: Vec<f32>,
     ws_a: TrainWorkspace,
     ws_c: TrainWorkspace,
+    fws_a: FusedWorkspace,
+    fws_c: FusedWorkspace,
     g_a: Vec<f32>,
     g_s: Vec<f32>,
     g_c: Vec<f32>,
@@ -45,6 +48,8 @@ impl Update {
             d_value: data(key.fold_in(12), BATCH),
             ws_a: TrainWorkspace::for_mlp(&ac.actor, BATCH),
             ws_c: TrainWorkspace::for_mlp(&ac.critic, BATCH),
+            fws_a: FusedWorkspace::for_mlp(&ac.actor),
+            fws_c: FusedWorkspace::for_mlp(&ac.critic),
             g_a: vec![0.0; na],
             g_s: vec![0.0; ACT],
             g_c: vec![0.0; nc],
@@ -73,6 +78,37 @@ impl Update {
         ac.critic
             .backward(&mut self.ws_c, &self.d_value, &mut self.g_c)
             .unwrap();
+        self.clip_and_adam();
+    }
+
+    /// The same update through [`Mlp::train_fused`] (the loss gradients
+    /// copied from the precomputed `d_mean`/`d_value`).
+    fn step_fused(&mut self) {
+        let ac = &self.ac;
+        let (dm, dv) = (&self.d_mean, &self.d_value);
+        ac.actor
+            .train_fused(
+                &self.obs,
+                BATCH,
+                &mut self.fws_a,
+                &mut self.g_a,
+                |r0, _, d| d.copy_from_slice(&dm[r0 * ACT..r0 * ACT + d.len()]),
+            )
+            .unwrap();
+        ac.critic
+            .train_fused(
+                &self.obs,
+                BATCH,
+                &mut self.fws_c,
+                &mut self.g_c,
+                |r0, _, d| d.copy_from_slice(&dv[r0..r0 + d.len()]),
+            )
+            .unwrap();
+        self.clip_and_adam();
+    }
+
+    fn clip_and_adam(&mut self) {
+        let ac = &mut self.ac;
         self.g_s[0] = 0.1;
         clip_grad_norm(&mut [&mut self.g_a, &mut self.g_s, &mut self.g_c], 0.5);
         self.opt_a
@@ -92,6 +128,9 @@ fn bench_update(c: &mut Criterion) {
     g.throughput(Throughput::Elements(flops as u64));
     g.bench_function("obs5_act1_h64_rows2048 (elem = FLOP)", |b| {
         b.iter(|| u.step())
+    });
+    g.bench_function("obs5_act1_h64_rows2048_fused (elem = FLOP)", |b| {
+        b.iter(|| u.step_fused())
     });
     g.finish();
 }

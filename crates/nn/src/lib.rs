@@ -18,6 +18,11 @@
 //! * Training: [`Mlp::forward_train`] keeps activations in a
 //!   [`TrainWorkspace`]; [`Mlp::backward`] turns `dL/dout` into `dL/dparams`
 //!   (overwriting the gradient vector, same layout as the parameters).
+//! * Fused training: [`Mlp::train_fused`] with a [`FusedWorkspace`] does
+//!   forward, the caller's per-row loss gradient (a closure) and backward
+//!   block by block ([`TRAIN_BLOCK_ROWS`] rows), so the activations stay in
+//!   cache at any batch size; same gradients, bitwise, as `forward_train` +
+//!   `backward`.
 //! * [`ActorCritic`]: the PPO policy: `actor` (outputs the Gaussian mean),
 //!   `log_std` (a separate state-independent vector, init 0, part of the
 //!   actor's parameters: the caller computes its gradient and gives it its own
@@ -80,7 +85,9 @@ mod simd;
 mod tanh;
 
 pub use adam::{clip_grad_norm, clip_scale, global_norm, Adam};
-pub use mlp::{Mlp, TensorInfo, TrainWorkspace, Workspace, INFER_BLOCK_ROWS};
+pub use mlp::{
+    FusedWorkspace, Mlp, TensorInfo, TrainWorkspace, Workspace, INFER_BLOCK_ROWS, TRAIN_BLOCK_ROWS,
+};
 pub use tanh::{tanh_fast, TANH_SATURATION};
 
 use horde_rng::Key;

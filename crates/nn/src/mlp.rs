@@ -10,8 +10,10 @@ use horde_rng::Key;
 const SMALL_OUT: usize = 8;
 /// Rows per block in [`Mlp::forward`] (keeps the activations in L1/L2).
 pub const INFER_BLOCK_ROWS: usize = 256;
-/// Rows per block in [`Mlp::backward`] (equal to matrixmultiply's f32 `kc`).
-const TRAIN_BLOCK_ROWS: usize = 256;
+/// Rows per block in [`Mlp::backward`] and [`Mlp::train_fused`] (equal to
+/// matrixmultiply's f32 `kc`, so one block is one k-panel of the weight
+/// gradient GEMMs).
+pub const TRAIN_BLOCK_ROWS: usize = 256;
 
 /// Where one tensor lives in [`Mlp::params`] (for checkpoints).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -226,6 +228,31 @@ impl Mlp {
         out: &mut [f32],
         w3t: &mut [f32],
     ) {
+        let (h, n) = (self.hidden, self.n_out);
+        let o = self.offs();
+        let w3t = &mut w3t[..n * h];
+        if n <= SMALL_OUT {
+            let w3 = &self.params[o.w3..o.b3];
+            for j in 0..h {
+                for c in 0..n {
+                    w3t[c * h + j] = w3[j * n + c];
+                }
+            }
+        }
+        self.forward_block(x, rows, h1, h2, out, w3t);
+    }
+
+    /// [`Mlp::forward_rows`] with `w3t` already holding the transposed head
+    /// weight (narrow heads; unused otherwise).
+    fn forward_block(
+        &self,
+        x: &[f32],
+        rows: usize,
+        h1: &mut [f32],
+        h2: &mut [f32],
+        out: &mut [f32],
+        w3t: &[f32],
+    ) {
         let (k, h, n) = (self.n_in, self.hidden, self.n_out);
         let o = self.offs();
         let p = &self.params;
@@ -240,12 +267,6 @@ impl Mlp {
         kernels::gemm(rows, h, h, h1, h, 1, &p[o.w2..o.b2], h, 1, 0.0, h2, h, 1);
         kernels::bias_tanh(h2, &p[o.b2..o.w3]);
         if n <= SMALL_OUT {
-            let w3 = &p[o.w3..o.b3];
-            for j in 0..h {
-                for c in 0..n {
-                    w3t[c * h + j] = w3[j * n + c];
-                }
-            }
             kernels::head_small(h2, &w3t[..n * h], &p[o.b3..o.end], out);
         } else {
             kernels::gemm(rows, h, n, h2, h, 1, &p[o.w3..o.b3], n, 1, 0.0, out, n, 1);
@@ -324,56 +345,142 @@ impl Mlp {
             grad.fill(0.0);
             return Ok(());
         }
-        let o = self.offs();
-        let p = &self.params;
-        let (g1, rest) = grad.split_at_mut(o.b1);
-        let (gb1, rest) = rest.split_at_mut(h);
-        let (g2, rest) = rest.split_at_mut(h * h);
-        let (gb2, rest) = rest.split_at_mut(h);
-        let (g3, gb3) = rest.split_at_mut(h * n);
-        let small_out = n <= SMALL_OUT;
         let dwt = &mut ws.dw3t[..n * h];
-        for acc in [&mut *gb1, &mut *gb2, &mut *gb3, &mut *dwt] {
-            acc.fill(0.0);
-        }
+        let mut acc = GradAcc::new(grad, dwt, k, h, n);
         // Row blocks of TRAIN_BLOCK_ROWS: the per-block gradients stay in
         // cache and the weight gradients accumulate block after block (the
         // same k-blocking matrixmultiply applies inside one long GEMM).
         let mut r0 = 0;
         while r0 < b {
             let rows = TRAIN_BLOCK_ROWS.min(b - r0);
-            let beta = if r0 == 0 { 0.0 } else { 1.0 };
-            let x = &ws.x[r0 * k..(r0 + rows) * k];
-            let h1 = &ws.h1[r0 * h..(r0 + rows) * h];
-            let h2 = &ws.h2[r0 * h..(r0 + rows) * h];
-            let d_out = &d_out[r0 * n..(r0 + rows) * n];
-            let dz = &mut ws.dz[..rows * h];
-            let dh = &mut ws.dh[..rows * h];
-            // Head and second tanh: dz = dL/d(pre-activation 2).
-            if small_out {
-                kernels::head_back_small(h2, d_out, &ws.w3t[..n * h], dz, dwt, gb3, gb2);
-            } else {
-                kernels::gemm(h, rows, n, h2, 1, h, d_out, n, 1, beta, g3, n, 1);
-                kernels::colsum(d_out, gb3);
-                // dz = d_out W3^T
-                kernels::gemm(rows, n, h, d_out, n, 1, &p[o.w3..o.b3], 1, n, 0.0, dz, h, 1);
-                kernels::tanh_back_colsum(dz, h2, gb2);
-            }
-            // Layer 2: dW2 += h1^T dz, dh = dz W2^T.
-            kernels::gemm(h, rows, h, h1, 1, h, dz, h, 1, beta, g2, h, 1);
-            kernels::gemm(rows, h, h, dz, h, 1, &p[o.w2..o.b2], 1, h, 0.0, dh, h, 1);
-            // Layer 1.
-            kernels::tanh_back_colsum(dh, h1, gb1);
-            kernels::gemm(k, rows, h, x, 1, k, dh, h, 1, beta, g1, h, 1);
+            self.backward_block(
+                &ws.x[r0 * k..(r0 + rows) * k],
+                &ws.h1[r0 * h..(r0 + rows) * h],
+                &ws.h2[r0 * h..(r0 + rows) * h],
+                &d_out[r0 * n..(r0 + rows) * n],
+                rows,
+                r0 == 0,
+                &mut ws.dz,
+                &mut ws.dh,
+                &ws.w3t[..n * h],
+                &mut acc,
+            );
             r0 += rows;
         }
-        if small_out {
-            for j in 0..h {
-                for c in 0..n {
-                    g3[j * n + c] = dwt[c * h + j];
-                }
+        acc.finish();
+        Ok(())
+    }
+
+    /// Backward pass of one row block (`rows <= TRAIN_BLOCK_ROWS`) given its
+    /// inputs `x`, activations `h1`, `h2` and `d_out`, accumulating into
+    /// `acc` (overwriting the weight gradients when `first`). `w3t` is the
+    /// transposed head weight (`[n_out, hidden]`, narrow heads only).
+    #[allow(clippy::too_many_arguments)]
+    fn backward_block(
+        &self,
+        x: &[f32],
+        h1: &[f32],
+        h2: &[f32],
+        d_out: &[f32],
+        rows: usize,
+        first: bool,
+        dz: &mut [f32],
+        dh: &mut [f32],
+        w3t: &[f32],
+        acc: &mut GradAcc<'_>,
+    ) {
+        let (k, h, n) = (self.n_in, self.hidden, self.n_out);
+        let o = self.offs();
+        let p = &self.params;
+        let beta = if first { 0.0 } else { 1.0 };
+        let dz = &mut dz[..rows * h];
+        let dh = &mut dh[..rows * h];
+        // Head and second tanh: dz = dL/d(pre-activation 2).
+        if n <= SMALL_OUT {
+            kernels::head_back_small(h2, d_out, w3t, dz, acc.dwt, acc.gb3, acc.gb2);
+        } else {
+            kernels::gemm(h, rows, n, h2, 1, h, d_out, n, 1, beta, acc.g3, n, 1);
+            kernels::colsum(d_out, acc.gb3);
+            // dz = d_out W3^T
+            kernels::gemm(rows, n, h, d_out, n, 1, &p[o.w3..o.b3], 1, n, 0.0, dz, h, 1);
+            kernels::tanh_back_colsum(dz, h2, acc.gb2);
+        }
+        // Layer 2: dW2 += h1^T dz, dh = dz W2^T.
+        kernels::gemm(h, rows, h, h1, 1, h, dz, h, 1, beta, acc.g2, h, 1);
+        kernels::gemm(rows, h, h, dz, h, 1, &p[o.w2..o.b2], 1, h, 0.0, dh, h, 1);
+        // Layer 1.
+        kernels::tanh_back_colsum(dh, h1, acc.gb1);
+        kernels::gemm(k, rows, h, x, 1, k, dh, h, 1, beta, acc.g1, h, 1);
+    }
+
+    /// Fused training pass: forward, loss gradient and backward over `x`
+    /// (`[batch, n_in]`, row-major) in blocks of [`TRAIN_BLOCK_ROWS`] rows.
+    ///
+    /// For each block of rows `row0..row0 + rows` (in increasing order), this
+    /// runs the forward pass of the block, then calls
+    /// `loss_grad(row0, out_block, d_out_block)` with the block's outputs
+    /// (`[rows, n_out]`, bitwise equal to [`Mlp::forward`]'s for those rows);
+    /// the closure must write `dL/dout` of those rows into `d_out_block`
+    /// (`[rows, n_out]`, zeroed before the call). Then it runs the backward
+    /// pass of the block, accumulating `dL/dparams` into `grad` (length
+    /// [`Mlp::num_params`], same layout as the parameters; overwritten, not
+    /// added to). The loss gradient of a row may depend only on that row's
+    /// output (and data the closure captures).
+    ///
+    /// The activations never exceed one block, so the pass stays in cache for
+    /// any batch, and with a workspace from [`FusedWorkspace::for_mlp`] it
+    /// allocates nothing. The block order and sizes are fixed, so results are
+    /// bitwise reproducible; they are also bitwise equal to
+    /// [`Mlp::forward_train`] followed by [`Mlp::backward`] with the same
+    /// `dL/dout` (which use the same row blocks for the gradients).
+    pub fn train_fused<F: FnMut(usize, &[f32], &mut [f32])>(
+        &self,
+        x: &[f32],
+        batch: usize,
+        ws: &mut FusedWorkspace,
+        grad: &mut [f32],
+        mut loss_grad: F,
+    ) -> Result<(), NnError> {
+        let (k, h, n) = (self.n_in, self.hidden, self.n_out);
+        self.check_io(x, batch)?;
+        check_len("gradient vector", self.num_params(), grad.len())?;
+        if batch == 0 {
+            grad.fill(0.0);
+            return Ok(());
+        }
+        ws.ensure(h, n);
+        let o = self.offs();
+        let w3 = &self.params[o.w3..o.b3];
+        for j in 0..h {
+            for c in 0..n {
+                ws.w3t[c * h + j] = w3[j * n + c];
             }
         }
+        let FusedWorkspace {
+            h1,
+            h2,
+            out,
+            d_out,
+            dz,
+            dh,
+            w3t,
+            dw3t,
+        } = ws;
+        let w3t = &w3t[..n * h];
+        let mut acc = GradAcc::new(grad, &mut dw3t[..n * h], k, h, n);
+        let mut r0 = 0;
+        while r0 < batch {
+            let rows = TRAIN_BLOCK_ROWS.min(batch - r0);
+            let xb = &x[r0 * k..(r0 + rows) * k];
+            let (h1, h2) = (&mut h1[..rows * h], &mut h2[..rows * h]);
+            let (out, d_out) = (&mut out[..rows * n], &mut d_out[..rows * n]);
+            self.forward_block(xb, rows, h1, h2, out, w3t);
+            d_out.fill(0.0);
+            loss_grad(r0, out, d_out);
+            self.backward_block(xb, h1, h2, d_out, rows, r0 == 0, dz, dh, w3t, &mut acc);
+            r0 += rows;
+        }
+        acc.finish();
         Ok(())
     }
 
@@ -475,6 +582,101 @@ impl TrainWorkspace {
     }
 }
 
+/// The gradient vector split into its tensors, plus the transposed
+/// narrow-head weight gradient accumulated by [`Mlp::backward_block`].
+struct GradAcc<'a> {
+    g1: &'a mut [f32],
+    gb1: &'a mut [f32],
+    g2: &'a mut [f32],
+    gb2: &'a mut [f32],
+    g3: &'a mut [f32],
+    gb3: &'a mut [f32],
+    dwt: &'a mut [f32],
+    h: usize,
+    n: usize,
+}
+
+impl<'a> GradAcc<'a> {
+    /// Splits `grad` (checked length) and zeroes the accumulators that are
+    /// summed into (biases and `dwt`); the weight GEMMs overwrite at the
+    /// first block.
+    fn new(grad: &'a mut [f32], dwt: &'a mut [f32], k: usize, h: usize, n: usize) -> Self {
+        let (g1, rest) = grad.split_at_mut(k * h);
+        let (gb1, rest) = rest.split_at_mut(h);
+        let (g2, rest) = rest.split_at_mut(h * h);
+        let (gb2, rest) = rest.split_at_mut(h);
+        let (g3, gb3) = rest.split_at_mut(h * n);
+        for a in [&mut *gb1, &mut *gb2, &mut *gb3, &mut *dwt] {
+            a.fill(0.0);
+        }
+        GradAcc {
+            g1,
+            gb1,
+            g2,
+            gb2,
+            g3,
+            gb3,
+            dwt,
+            h,
+            n,
+        }
+    }
+
+    /// Writes the narrow head's weight gradient back in `[hidden, n_out]`.
+    fn finish(self) {
+        let (h, n) = (self.h, self.n);
+        if n <= SMALL_OUT {
+            for j in 0..h {
+                for c in 0..n {
+                    self.g3[j * n + c] = self.dwt[c * h + j];
+                }
+            }
+        }
+    }
+}
+
+/// Scratch for [`Mlp::train_fused`]: one row block of activations and
+/// gradients ([`TRAIN_BLOCK_ROWS`] rows), independent of the batch size.
+/// Reusable across networks; sized for a network by
+/// [`FusedWorkspace::for_mlp`], after which training that network (or any
+/// with the same hidden and output widths) allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct FusedWorkspace {
+    h1: Vec<f32>,
+    h2: Vec<f32>,
+    out: Vec<f32>,
+    d_out: Vec<f32>,
+    dz: Vec<f32>,
+    dh: Vec<f32>,
+    w3t: Vec<f32>,
+    dw3t: Vec<f32>,
+}
+
+impl FusedWorkspace {
+    /// An empty workspace (sized on first use).
+    pub fn new() -> FusedWorkspace {
+        FusedWorkspace::default()
+    }
+
+    /// A workspace already sized for `mlp` (no allocation in use).
+    pub fn for_mlp(mlp: &Mlp) -> FusedWorkspace {
+        let mut ws = FusedWorkspace::default();
+        ws.ensure(mlp.hidden, mlp.n_out);
+        ws
+    }
+
+    fn ensure(&mut self, h: usize, n: usize) {
+        let r = TRAIN_BLOCK_ROWS;
+        for v in [&mut self.h1, &mut self.h2, &mut self.dz, &mut self.dh] {
+            grow(v, r * h);
+        }
+        grow(&mut self.out, r * n);
+        grow(&mut self.d_out, r * n);
+        grow(&mut self.w3t, n * h);
+        grow(&mut self.dw3t, n * h);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -567,13 +769,27 @@ mod tests {
     /// Central finite differences of the f64 reference loss
     /// `L = sum c[r][o] out[r][o]` against the f32 backward pass.
     fn check_gradients(m: &Mlp, batch: usize, which: &[usize]) {
+        check_gradients_with(m, batch, which, false);
+        check_gradients_with(m, batch, which, true);
+    }
+
+    /// [`check_gradients`] through the two-pass path or [`Mlp::train_fused`].
+    fn check_gradients_with(m: &Mlp, batch: usize, which: &[usize], fused: bool) {
         let (k, n) = (m.n_in, m.n_out);
         let x = randn(Key::from_seed(7), batch * k, 1.0);
         let c = randn(Key::from_seed(8), batch * n, 1.0);
-        let mut ws = TrainWorkspace::new();
-        m.forward_train(&x, batch, &mut ws).unwrap();
         let mut grad = vec![f32::NAN; m.num_params()];
-        m.backward(&mut ws, &c, &mut grad).unwrap();
+        if fused {
+            let mut ws = FusedWorkspace::new();
+            m.train_fused(&x, batch, &mut ws, &mut grad, |r0, out, d| {
+                d.copy_from_slice(&c[r0 * n..r0 * n + out.len()]);
+            })
+            .unwrap();
+        } else {
+            let mut ws = TrainWorkspace::new();
+            m.forward_train(&x, batch, &mut ws).unwrap();
+            m.backward(&mut ws, &c, &mut grad).unwrap();
+        }
         assert!(grad.iter().all(|g| g.is_finite()));
         let mut p64: Vec<f64> = m.params().iter().map(|&v| v as f64).collect();
         let loss = |p: &[f64]| -> f64 {
@@ -666,6 +882,108 @@ mod tests {
         let c = run(&mut TrainWorkspace::new(), 100);
         assert_eq!(a, b);
         assert_eq!(a, c);
+    }
+
+    #[test]
+    fn fused_equals_two_pass_and_forward() {
+        // Loss L = sum_r sum_o c[r][o] out[r][o]^2 / 2 + w[o] out[r][o]: the
+        // gradient depends on the row's output.
+        for (s, &(k, h, n)) in SHAPES.iter().enumerate() {
+            let m = test_net(k, h, n, 20 + s as u64);
+            let w = randn(Key::from_seed(21), n, 1.0);
+            let mut fws = FusedWorkspace::for_mlp(&m);
+            let mut tws = TrainWorkspace::new();
+            let mut ws = Workspace::new();
+            let batches: &[usize] = if s == 0 {
+                &[1, 255, 256, 257, 2048, 5000]
+            } else {
+                &[1, 255, 256, 257, 1000]
+            };
+            for &batch in batches {
+                let x = randn(Key::from_seed(batch as u64 + 3), batch * k, 1.0);
+                let c = randn(Key::from_seed(batch as u64 + 4), batch * n, 1.0);
+                let dl = |r: usize, o: usize, v: f32| c[r * n + o] * v + w[o];
+                // Two-pass reference.
+                let out = m.forward_train(&x, batch, &mut tws).unwrap().to_vec();
+                let d_out: Vec<f32> = (0..batch * n).map(|i| dl(i / n, i % n, out[i])).collect();
+                let mut g_ref = vec![0.0f32; m.num_params()];
+                m.backward(&mut tws, &d_out, &mut g_ref).unwrap();
+                let mut inf = vec![0.0f32; batch * n];
+                m.forward(&x, batch, &mut inf, &mut ws).unwrap();
+                // Fused, twice (with a stale gradient vector: overwritten).
+                let mut seen = vec![f32::NAN; batch * n];
+                let mut starts = Vec::new();
+                let mut g = vec![f32::NAN; m.num_params()];
+                for _ in 0..2 {
+                    starts.clear();
+                    m.train_fused(&x, batch, &mut fws, &mut g, |r0, o, d| {
+                        assert_eq!(o.len(), d.len());
+                        assert!(d.iter().all(|&v| v == 0.0));
+                        starts.push((r0, o.len() / n));
+                        seen[r0 * n..r0 * n + o.len()].copy_from_slice(o);
+                        for (i, (dv, &ov)) in d.iter_mut().zip(o).enumerate() {
+                            *dv = dl(r0 + i / n, i % n, ov);
+                        }
+                    })
+                    .unwrap();
+                    let want: Vec<(usize, usize)> = (0..batch)
+                        .step_by(TRAIN_BLOCK_ROWS)
+                        .map(|r| (r, TRAIN_BLOCK_ROWS.min(batch - r)))
+                        .collect();
+                    assert_eq!(starts, want);
+                    let b = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(b(&seen), b(&inf), "{k}x{h}x{n} batch {batch}: outputs");
+                    // Same row blocks for the gradients: equal bitwise (so
+                    // certainly within rounding tolerance).
+                    assert_eq!(b(&g), b(&g_ref), "{k}x{h}x{n} batch {batch}: grads");
+                }
+                let scale = g_ref.iter().fold(0.0f32, |a, v| a.max(v.abs()));
+                assert!(scale > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn fused_is_deterministic_and_checks_shapes() {
+        let m = test_net(5, 64, 1, 30);
+        let other = test_net(3, 8, 2, 31);
+        let batch = 777;
+        let x = randn(Key::from_seed(32), batch * 5, 1.0);
+        let run = |ws: &mut FusedWorkspace| {
+            let mut g = vec![0.0f32; m.num_params()];
+            m.train_fused(&x, batch, ws, &mut g, |_, o, d| {
+                for (dv, &ov) in d.iter_mut().zip(o) {
+                    *dv = ov.sin();
+                }
+            })
+            .unwrap();
+            g.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        let mut ws = FusedWorkspace::for_mlp(&m);
+        let a = run(&mut ws);
+        // The workspace is reusable across networks of other shapes.
+        let mut g2 = vec![0.0; other.num_params()];
+        let x2 = randn(Key::from_seed(33), 300 * 3, 1.0);
+        other
+            .train_fused(&x2, 300, &mut ws, &mut g2, |_, _, d| d.fill(1.0))
+            .unwrap();
+        assert_eq!(a, run(&mut ws));
+        assert_eq!(a, run(&mut FusedWorkspace::new()));
+        let mut g = vec![1.0; m.num_params()];
+        let mut called = false;
+        assert!(matches!(
+            m.train_fused(&x[1..], batch, &mut ws, &mut g, |_, _, _| called = true),
+            Err(NnError::Length { .. })
+        ));
+        assert!(matches!(
+            m.train_fused(&x, batch, &mut ws, &mut g[1..], |_, _, _| called = true),
+            Err(NnError::Length { .. })
+        ));
+        assert!(!called);
+        m.train_fused(&[], 0, &mut ws, &mut g, |_, _, _| called = true)
+            .unwrap();
+        assert!(!called);
+        assert!(g.iter().all(|&v| v == 0.0));
     }
 
     #[test]

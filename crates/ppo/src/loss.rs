@@ -95,88 +95,143 @@ pub struct PolicyStats {
     pub clipfrac: f32,
 }
 
+/// The policy half of the loss, accumulated block by block of rows (so the
+/// network's fused training pass can feed it one block of outputs at a time):
+/// advantage normalisation uses the minibatch's raw advantages only, so it is
+/// computed up front; every row's gradient then depends on that row alone.
+pub struct PolicyLoss<'a> {
+    inp: &'a LossInput<'a>,
+    c: LossCoefs,
+    mean_adv: f32,
+    inv_std: f32,
+    inv_s2: [f32; 8],
+    inv_b: f32,
+    pg_sum: f64,
+    kl_sum: f64,
+    clipped: usize,
+}
+
+impl<'a> PolicyLoss<'a> {
+    /// Normalises the advantages of `inp` (population std, as `jnp.std`).
+    /// Reads `log_std`, `actions`, `old_logprob` and `advantages` of `inp`
+    /// (its `mean` is not read: rows come through [`PolicyLoss::rows`]).
+    pub fn new(inp: &'a LossInput<'a>, c: LossCoefs) -> PolicyLoss<'a> {
+        let b = inp.advantages.len();
+        let mut sum = 0.0f64;
+        for &a in inp.advantages {
+            sum += a as f64;
+        }
+        let mean_adv = (sum / b as f64) as f32;
+        let mut var = 0.0f64;
+        for &a in inp.advantages {
+            let d = (a - mean_adv) as f64;
+            var += d * d;
+        }
+        let inv_std = 1.0 / (((var / b as f64) as f32).sqrt() + 1e-8);
+        let mut inv_s2 = [0.0f32; 8];
+        assert!(
+            inp.act_dim <= inv_s2.len(),
+            "act_dim above 8 is not supported"
+        );
+        for (j, v) in inv_s2.iter_mut().enumerate().take(inp.act_dim) {
+            *v = (-2.0 * inp.log_std[j]).exp();
+        }
+        PolicyLoss {
+            inp,
+            c,
+            mean_adv,
+            inv_std,
+            inv_s2,
+            inv_b: 1.0 / b as f32,
+            pg_sum: 0.0,
+            kl_sum: 0.0,
+            clipped: 0,
+        }
+    }
+
+    /// Rows `row0..row0 + rows` with their policy means `mean`
+    /// (`[rows * act_dim]`): writes dL/dmean for them into `d_mean` and adds
+    /// their dL/dlog_std into `d_log_std`. Call in row order.
+    #[allow(clippy::needless_range_loop)] // act-dim index into several arrays
+    pub fn rows(&mut self, row0: usize, mean: &[f32], d_mean: &mut [f32], d_log_std: &mut [f32]) {
+        let inp = self.inp;
+        let ad = inp.act_dim;
+        let (lo, hi) = (1.0 - self.c.clip_coef, 1.0 + self.c.clip_coef);
+        for r in 0..mean.len() / ad {
+            let i = row0 + r;
+            let a = &inp.actions[i * ad..(i + 1) * ad];
+            let m = &mean[r * ad..(r + 1) * ad];
+            let logratio = gaussian_logprob(a, m, inp.log_std) - inp.old_logprob[i];
+            let ratio = logratio.exp();
+            let adv = (inp.advantages[i] - self.mean_adv) * self.inv_std;
+            let unclipped = -adv * ratio;
+            let clipped_term = -adv * ratio.clamp(lo, hi);
+            self.pg_sum += unclipped.max(clipped_term) as f64;
+            self.kl_sum += ((ratio - 1.0) - logratio) as f64;
+            if (ratio - 1.0).abs() > self.c.clip_coef {
+                self.clipped += 1;
+            }
+            // d pg_i / d ratio: the unclipped branch is active when it is the
+            // max (ties happen only inside the clip range, where both slopes agree).
+            let d_ratio = if unclipped >= clipped_term {
+                -adv * self.inv_b
+            } else {
+                0.0
+            };
+            let d_logp = d_ratio * ratio;
+            for j in 0..ad {
+                let diff = a[j] - m[j];
+                d_mean[r * ad + j] = d_logp * diff * self.inv_s2[j];
+                d_log_std[j] += d_logp * (diff * diff * self.inv_s2[j] - 1.0);
+            }
+        }
+    }
+
+    /// The statistics, once every row went through [`PolicyLoss::rows`];
+    /// adds the entropy bonus's gradient to `d_log_std`.
+    pub fn finish(self, d_log_std: &mut [f32]) -> PolicyStats {
+        for d in d_log_std.iter_mut() {
+            *d -= self.c.ent_coef; // d(-ent_coef * entropy) / d log_std
+        }
+        let b = self.inp.advantages.len() as f64;
+        PolicyStats {
+            pg_loss: (self.pg_sum / b) as f32,
+            entropy: gaussian_entropy(self.inp.log_std),
+            approx_kl: (self.kl_sum / b) as f32,
+            clipfrac: self.clipped as f32 * self.inv_b,
+        }
+    }
+}
+
 /// The policy half: clipped surrogate on normalised advantages and entropy
-/// bonus; writes dL/dmean and dL/dlog_std. Reads `mean`, `log_std`,
-/// `actions`, `old_logprob`, `advantages` of `inp`.
-#[allow(clippy::needless_range_loop)] // rows and act dims index several arrays
+/// bonus, over the whole minibatch at once; writes dL/dmean and dL/dlog_std.
 pub fn policy_loss(
     inp: &LossInput<'_>,
     c: LossCoefs,
     d_mean: &mut [f32],
     d_log_std: &mut [f32],
 ) -> PolicyStats {
-    let b = inp.advantages.len();
-    let ad = inp.act_dim;
-    let bf = b as f32;
-    // Advantage normalisation over this minibatch (population std, as jnp.std).
-    let mut sum = 0.0f64;
-    for &a in inp.advantages {
-        sum += a as f64;
-    }
-    let mean_adv = (sum / b as f64) as f32;
-    let mut var = 0.0f64;
-    for &a in inp.advantages {
-        let d = (a - mean_adv) as f64;
-        var += d * d;
-    }
-    let inv_std = 1.0 / (((var / b as f64) as f32).sqrt() + 1e-8);
-    let (lo, hi) = (1.0 - c.clip_coef, 1.0 + c.clip_coef);
-    let mut inv_s2 = [0.0f32; 8];
-    assert!(ad <= inv_s2.len(), "act_dim above 8 is not supported");
-    for j in 0..ad {
-        inv_s2[j] = (-2.0 * inp.log_std[j]).exp();
-    }
-    let (mut pg_sum, mut kl_sum) = (0.0f64, 0.0f64);
-    let mut clipped = 0usize;
     d_log_std.iter_mut().for_each(|d| *d = 0.0);
-    for i in 0..b {
-        let a = &inp.actions[i * ad..(i + 1) * ad];
-        let m = &inp.mean[i * ad..(i + 1) * ad];
-        let logratio = gaussian_logprob(a, m, inp.log_std) - inp.old_logprob[i];
-        let ratio = logratio.exp();
-        let adv = (inp.advantages[i] - mean_adv) * inv_std;
-        let unclipped = -adv * ratio;
-        let clipped_term = -adv * ratio.clamp(lo, hi);
-        pg_sum += unclipped.max(clipped_term) as f64;
-        kl_sum += ((ratio - 1.0) - logratio) as f64;
-        if (ratio - 1.0).abs() > c.clip_coef {
-            clipped += 1;
-        }
-        // d pg_i / d ratio: the unclipped branch is active when it is the max
-        // (ties happen only inside the clip range, where both slopes agree).
-        let d_ratio = if unclipped >= clipped_term {
-            -adv / bf
-        } else {
-            0.0
-        };
-        let d_logp = d_ratio * ratio;
-        for j in 0..ad {
-            let diff = a[j] - m[j];
-            d_mean[i * ad + j] = d_logp * diff * inv_s2[j];
-            d_log_std[j] += d_logp * (diff * diff * inv_s2[j] - 1.0);
-        }
-    }
-    for d in d_log_std.iter_mut() {
-        *d -= c.ent_coef; // d(-ent_coef * entropy) / d log_std
-    }
-    PolicyStats {
-        pg_loss: (pg_sum / b as f64) as f32,
-        entropy: gaussian_entropy(inp.log_std),
-        approx_kl: (kl_sum / b as f64) as f32,
-        clipfrac: clipped as f32 / bf,
-    }
+    let mut p = PolicyLoss::new(inp, c);
+    p.rows(0, inp.mean, d_mean, d_log_std);
+    p.finish(d_log_std)
 }
 
-/// The value half: clipped value loss `0.5 * mean(max((v-R)^2, (v_clip-R)^2))`
-/// (returned without vf_coef); writes dL/dvalue including vf_coef. Reads
-/// `value`, `returns`, `old_values` of `inp`.
-#[allow(clippy::needless_range_loop)] // one row index into five arrays
-pub fn value_loss(inp: &LossInput<'_>, c: LossCoefs, d_value: &mut [f32]) -> f32 {
-    let b = inp.value.len();
+/// Rows `row0..row0 + value.len()` of the value half: writes dL/dvalue
+/// (including vf_coef) for them and returns their sum of
+/// `max((v-R)^2, (v_clip-R)^2)`. `b` is the minibatch size.
+pub fn value_rows(
+    inp: &LossInput<'_>,
+    c: LossCoefs,
+    b: usize,
+    row0: usize,
+    value: &[f32],
+    d_value: &mut [f32],
+) -> f64 {
     let bf = b as f32;
     let mut v_sum = 0.0f64;
-    for i in 0..b {
-        let v = inp.value[i];
+    for (r, (&v, d)) in value.iter().zip(d_value.iter_mut()).enumerate() {
+        let i = row0 + r;
         let ret = inp.returns[i];
         let old = inp.old_values[i];
         let dv = v - old;
@@ -191,9 +246,17 @@ pub fn value_loss(inp: &LossInput<'_>, c: LossCoefs, d_value: &mut [f32]) -> f32
         } else {
             0.0
         };
-        d_value[i] = c.vf_coef * 0.5 * slope / bf;
+        *d = c.vf_coef * 0.5 * slope / bf;
     }
-    0.5 * (v_sum / b as f64) as f32
+    v_sum
+}
+
+/// The value half: clipped value loss `0.5 * mean(max((v-R)^2, (v_clip-R)^2))`
+/// (returned without vf_coef); writes dL/dvalue including vf_coef. Reads
+/// `value`, `returns`, `old_values` of `inp`.
+pub fn value_loss(inp: &LossInput<'_>, c: LossCoefs, d_value: &mut [f32]) -> f32 {
+    let b = inp.value.len();
+    0.5 * (value_rows(inp, c, b, 0, inp.value, d_value) / b as f64) as f32
 }
 
 /// Both halves: the loss statistics, and the gradients written into `g`.

@@ -2,10 +2,10 @@
 //! state-independent log-std, critic), their Adam states, batched inference in
 //! fixed row chunks, and the two-core minibatch update.
 
-use crate::loss::{policy_loss, value_loss, LossCoefs, LossInput};
+use crate::loss::{value_rows, LossCoefs, LossInput, PolicyLoss};
 use crate::train::TrainBatch;
 use horde_nn::{
-    clip_scale, global_norm, ActorCritic, Adam, Mlp, NnError, TrainWorkspace, Workspace,
+    clip_scale, global_norm, ActorCritic, Adam, FusedWorkspace, Mlp, NnError, Workspace,
 };
 use horde_rng::Key;
 use rayon::prelude::*;
@@ -31,7 +31,24 @@ pub struct Net {
     /// Adam state of the critic's parameters.
     pub adam_critic: Adam,
     grad_actor: Vec<f32>,
+    grad_log_std: Vec<f32>,
     grad_critic: Vec<f32>,
+    /// (clip scale, learning rate) of a computed but not yet applied step.
+    pending: Option<(f32, f32)>,
+}
+
+/// Scales `grad` by the clip factor (if below 1) and takes an Adam step.
+fn apply(
+    adam: &mut Adam,
+    params: &mut [f32],
+    grad: &mut [f32],
+    scale: f32,
+    lr: f32,
+) -> Result<(), NnError> {
+    if scale < 1.0 {
+        grad.iter_mut().for_each(|g| *g *= scale);
+    }
+    adam.step(params, grad, lr)
 }
 
 /// Statistics of one minibatch step.
@@ -55,15 +72,15 @@ pub struct StepStats {
 pub struct NetWorkspaces {
     actor_infer: Vec<Workspace>,
     critic_infer: Vec<Workspace>,
-    actor_train: TrainWorkspace,
-    critic_train: TrainWorkspace,
+    actor_train: FusedWorkspace,
+    critic_train: FusedWorkspace,
     value_scratch: Vec<f32>,
 }
 
 impl NetWorkspaces {
-    /// Workspaces for inference on up to `max_rows` rows and training on
-    /// minibatches of `minibatch` rows.
-    pub fn new(net: &Net, max_rows: usize, minibatch: usize) -> Self {
+    /// Workspaces for inference on up to `max_rows` rows and for the fused
+    /// (block-by-block, any minibatch size) training pass.
+    pub fn new(net: &Net, max_rows: usize) -> Self {
         let chunks = max_rows.div_ceil(INFER_CHUNK).max(1);
         NetWorkspaces {
             actor_infer: (0..chunks)
@@ -72,8 +89,8 @@ impl NetWorkspaces {
             critic_infer: (0..chunks)
                 .map(|_| Workspace::for_mlp(&net.critic))
                 .collect(),
-            actor_train: TrainWorkspace::for_mlp(&net.actor, minibatch),
-            critic_train: TrainWorkspace::for_mlp(&net.critic, minibatch),
+            actor_train: FusedWorkspace::for_mlp(&net.actor),
+            critic_train: FusedWorkspace::for_mlp(&net.critic),
             value_scratch: vec![0.0; max_rows.max(1)],
         }
     }
@@ -105,6 +122,8 @@ impl Net {
             adam_critic: Adam::new(critic.num_params()),
             grad_actor: vec![0.0; actor.num_params()],
             grad_critic: vec![0.0; critic.num_params()],
+            grad_log_std: vec![0.0; log_std.len()],
+            pending: None,
             log_std,
             actor,
             critic,
@@ -137,6 +156,14 @@ impl Net {
         let (actor, critic) = (&self.actor, &self.critic);
         let (a_ws, c_ws) = (&mut ws.actor_infer, &mut ws.critic_infer);
         let obs = &obs[..rows * od];
+        if rows <= INFER_CHUNK {
+            // One chunk per network: skip the parallel-iterator machinery.
+            let (a, c) = rayon::join(
+                || actor.forward(obs, rows, &mut mean[..rows * ad], &mut a_ws[0]),
+                || critic.forward(obs, rows, &mut values[..rows], &mut c_ws[0]),
+            );
+            return a.and(c);
+        }
         let (a, c) = rayon::join(
             || {
                 obs.par_chunks(INFER_CHUNK * od)
@@ -173,8 +200,10 @@ impl Net {
     }
 
     /// One minibatch step: forward, loss, backward for actor (one core) and
-    /// critic (the other), global-norm clip over all parameters (torch's
-    /// `clip_grad_norm_`), Adam.
+    /// critic (the other), then the global norm over all parameters (torch's
+    /// `clip_grad_norm_`). The clipped Adam step is applied at the start of
+    /// the next `train_step` (or by [`Net::flush`]), inside the same
+    /// two-core join: one synchronisation per minibatch, same arithmetic.
     pub fn train_step(
         &mut self,
         ws: &mut NetWorkspaces,
@@ -182,10 +211,9 @@ impl Net {
         c: LossCoefs,
         lr: f32,
         max_norm: f32,
-        grads: (&mut [f32], &mut [f32], &mut [f32]),
     ) -> Result<StepStats, NnError> {
-        let (d_mean, d_value, d_log_std) = grads;
         let rows = b.rows;
+        let pending = self.pending.take();
         let Net {
             actor,
             log_std,
@@ -194,15 +222,20 @@ impl Net {
             adam_log_std,
             adam_critic,
             grad_actor,
+            grad_log_std,
             grad_critic,
+            ..
         } = self;
         let (actor_ws, critic_ws) = (&mut ws.actor_train, &mut ws.critic_train);
         let (policy, value) = rayon::join(
             || -> Result<_, NnError> {
-                let mean = actor.forward_train(b.obs, rows, actor_ws)?;
+                if let Some((scale, lr)) = pending {
+                    apply(adam_actor, actor.params_mut(), grad_actor, scale, lr)?;
+                    apply(adam_log_std, log_std, grad_log_std, scale, lr)?;
+                }
                 let inp = LossInput {
                     act_dim: log_std.len(),
-                    mean,
+                    mean: &[],
                     log_std,
                     value: &[],
                     actions: b.actions,
@@ -211,25 +244,34 @@ impl Net {
                     returns: &[],
                     old_values: &[],
                 };
-                let p = policy_loss(&inp, c, d_mean, d_log_std);
-                actor.backward(actor_ws, d_mean, grad_actor)?;
-                Ok((p, global_norm(&[grad_actor]), global_norm(&[d_log_std])))
+                let mut loss = PolicyLoss::new(&inp, c);
+                grad_log_std.iter_mut().for_each(|d| *d = 0.0);
+                actor.train_fused(b.obs, rows, actor_ws, grad_actor, |row0, mean, d_mean| {
+                    loss.rows(row0, mean, d_mean, grad_log_std)
+                })?;
+                let p = loss.finish(grad_log_std);
+                Ok((p, global_norm(&[grad_actor]), global_norm(&[grad_log_std])))
             },
             || -> Result<_, NnError> {
-                let value = critic.forward_train(b.obs, rows, critic_ws)?;
+                if let Some((scale, lr)) = pending {
+                    apply(adam_critic, critic.params_mut(), grad_critic, scale, lr)?;
+                }
                 let inp = LossInput {
                     act_dim: 1,
                     mean: &[],
                     log_std: &[],
-                    value,
+                    value: &[],
                     actions: &[],
                     old_logprob: &[],
                     advantages: &[],
                     returns: b.returns,
                     old_values: b.values,
                 };
-                let v = value_loss(&inp, c, d_value);
-                critic.backward(critic_ws, d_value, grad_critic)?;
+                let mut v_sum = 0.0f64;
+                critic.train_fused(b.obs, rows, critic_ws, grad_critic, |row0, v, d_v| {
+                    v_sum += value_rows(&inp, c, rows, row0, v, d_v)
+                })?;
+                let v = 0.5 * (v_sum / rows as f64) as f32;
                 Ok((v, global_norm(&[grad_critic])))
             },
         );
@@ -237,20 +279,7 @@ impl Net {
         // The global norm over all parameters, from the three parts in a fixed order.
         let sq = |x: f32| x as f64 * x as f64;
         let norm = (sq(n_actor) + sq(n_log_std) + sq(n_critic)).sqrt() as f32;
-        let scale = clip_scale(norm, max_norm);
-        if scale < 1.0 {
-            grad_actor.iter_mut().for_each(|g| *g *= scale);
-            grad_critic.iter_mut().for_each(|g| *g *= scale);
-            d_log_std.iter_mut().for_each(|g| *g *= scale);
-        }
-        let (ra, rc) = rayon::join(
-            || {
-                adam_actor.step(actor.params_mut(), grad_actor, lr)?;
-                adam_log_std.step(log_std, d_log_std, lr)
-            },
-            || adam_critic.step(critic.params_mut(), grad_critic, lr),
-        );
-        ra.and(rc)?;
+        self.pending = Some((clip_scale(norm, max_norm), lr));
         Ok(StepStats {
             pg_loss: p.pg_loss,
             v_loss,
@@ -259,6 +288,33 @@ impl Net {
             clipfrac: p.clipfrac,
             grad_norm: norm,
         })
+    }
+
+    /// Applies the pending clipped Adam step of the last [`Net::train_step`].
+    pub fn flush(&mut self) -> Result<(), NnError> {
+        let Some((scale, lr)) = self.pending.take() else {
+            return Ok(());
+        };
+        let Net {
+            actor,
+            log_std,
+            critic,
+            adam_actor,
+            adam_log_std,
+            adam_critic,
+            grad_actor,
+            grad_log_std,
+            grad_critic,
+            ..
+        } = self;
+        let (ra, rc) = rayon::join(
+            || {
+                apply(adam_actor, actor.params_mut(), grad_actor, scale, lr)?;
+                apply(adam_log_std, log_std, grad_log_std, scale, lr)
+            },
+            || apply(adam_critic, critic.params_mut(), grad_critic, scale, lr),
+        );
+        ra.and(rc)
     }
 
     /// SHA-256 over actor params, log_std, critic params (little-endian f32).

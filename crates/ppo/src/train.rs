@@ -91,9 +91,6 @@ struct Minibatch {
     advantages: Vec<f32>,
     returns: Vec<f32>,
     values: Vec<f32>,
-    d_mean: Vec<f32>,
-    d_value: Vec<f32>,
-    d_log_std: Vec<f32>,
 }
 
 /// A PPO run in progress: config, env, networks, optimizer, rollout storage.
@@ -139,7 +136,7 @@ impl Trainer {
         let (n, t) = (cfg.num_envs, cfg.num_steps);
         let len = n * t;
         let mbs = cfg.minibatch_size();
-        let ws = NetWorkspaces::new(&net, n.max(cfg.eval_envs), mbs);
+        let ws = NetWorkspaces::new(&net, n.max(cfg.eval_envs));
         Ok(Trainer {
             ro: Rollout {
                 obs: vec![0.0; len * obs_dim],
@@ -166,9 +163,6 @@ impl Trainer {
                 advantages: vec![0.0; mbs],
                 returns: vec![0.0; mbs],
                 values: vec![0.0; mbs],
-                d_mean: vec![0.0; mbs * act_dim],
-                d_value: vec![0.0; mbs],
-                d_log_std: vec![0.0; act_dim],
             },
             perm: Vec::with_capacity(len),
             cfg,
@@ -397,7 +391,6 @@ impl Trainer {
                     coefs,
                     lr,
                     max_norm,
-                    (&mut mb.d_mean, &mut mb.d_value, &mut mb.d_log_std),
                 )?;
                 if !(s.pg_loss.is_finite() && s.v_loss.is_finite() && s.grad_norm.is_finite()) {
                     return Err(TrainError::Diverged {
@@ -419,6 +412,7 @@ impl Trainer {
                 count += 1;
             }
         }
+        self.net.flush()?;
         Ok(sums.map(|x| x / count as f64))
     }
 

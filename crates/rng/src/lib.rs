@@ -88,12 +88,14 @@ impl Key {
         lo + (hi - lo) * self.uniform(counter)
     }
 
-    /// A standard normal `f64` (Box-Muller on two 53-bit uniforms, the cosine branch).
+    /// A standard normal `f64`: Box-Muller (the cosine branch) on the two
+    /// 32-bit halves of one block, `u1` in (0, 1] so the log is finite.
     #[inline]
     pub fn normal(self, counter: u64) -> f64 {
-        let k = self.fold_in(counter);
-        let u1 = 1.0 - k.uniform(0); // (0, 1]: ln is finite
-        let u2 = k.uniform(1);
+        const INV_2_32: f64 = 1.0 / 4_294_967_296.0;
+        let [a, b] = self.bits(counter);
+        let u1 = (a as f64 + 1.0) * INV_2_32;
+        let u2 = b as f64 * INV_2_32;
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
