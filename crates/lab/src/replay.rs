@@ -418,7 +418,7 @@ function updateUi() {
     line.textContent = upright + " of " + ne + " poles within ±" + ANGLE_LIMIT + " rad at this frame";
   }
   var s = statsFor(c.iteration), rows = [];
-  rows.push(["iteration", c.iteration + (D.iterations && D.iterations.length ? " of " + (D.iterations.length - 1) : "")]);
+  rows.push(["iteration", c.iteration + (D.iterations && D.iterations.length ? " of " + D.iterations[D.iterations.length - 1].iteration : "")]);
   if (s) {
     rows.push(["env-steps so far", fmt(s.env_steps, 0)]);
     rows.push(["train return (mean)", fmt(s.episode_return_mean, 1)]);
