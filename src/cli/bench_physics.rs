@@ -2,6 +2,7 @@
 //! all worlds stepped by the batched engine with random controls.
 
 use anyhow::Context;
+use horde_env::timing::process_cpu_seconds;
 use horde_physics::count::flops_per_step;
 use horde_physics::{simd, step_batch_with, Block, Data, F32x16, F64x8, Model, Real};
 use std::path::PathBuf;
@@ -60,8 +61,8 @@ pub struct Row {
     pub ns_per_step: f64,
     /// Achieved GFLOP/s (flops_per_step x steps_per_sec).
     pub gflops: f64,
-    /// CPU seconds (all threads, user + system) of the timed steps, from
-    /// /proc/self/stat (10 ms resolution; absent off Linux).
+    /// CPU seconds (all threads) of the timed steps, from
+    /// `CLOCK_PROCESS_CPUTIME_ID` (absent where unsupported).
     pub cpu_seconds: Option<f64>,
     /// Physics steps per CPU second: the throughput per fully used core,
     /// insensitive to other processes sharing the machine.
@@ -127,11 +128,11 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
     if args.warmup > 0 {
         step_batch_with(m, &mut d, args.warmup, &ctrl);
     }
-    let c0 = cpu_seconds();
+    let c0 = process_cpu_seconds();
     let t0 = Instant::now();
     let rep = step_batch_with(m, &mut d, args.steps, &ctrl);
     let seconds = t0.elapsed().as_secs_f64();
-    let cpu = match (c0, cpu_seconds()) {
+    let cpu = match (c0, process_cpu_seconds()) {
         (Some(a), Some(b)) if b > a => Some(b - a),
         _ => None,
     };
@@ -147,19 +148,6 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         steps_per_cpu_sec: cpu.map(|c| total / c),
         diverged: rep.diverged,
     })
-}
-
-/// User + system CPU seconds of this process (all threads) from
-/// /proc/self/stat, in clock ticks of 1/100 s (Linux's fixed USER_HZ).
-fn cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // fields after the parenthesised command name; utime and stime are the
-    // 14th and 15th fields of the whole line
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    Some((utime + stime) / 100.0)
 }
 
 /// Runs the subcommand.
