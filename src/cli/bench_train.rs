@@ -67,7 +67,7 @@ pub fn run(args: Args) -> Result<()> {
             if !args.json {
                 println!(
                     "num_envs {n:>6}  {:>11} env-steps/s  iter {:.4}s = rollout {:.4}s + update {:.4}s  update {:.1} GFLOP/s",
-                    super::train::thousands(sps),
+                    horde_lab::sweep_analysis::fmt_rate(sps),
                     roll + upd,
                     roll,
                     upd,

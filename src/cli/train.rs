@@ -2,6 +2,7 @@
 //! checkpoints, resume and recording.
 
 use anyhow::{Context, Result};
+use horde_lab::sweep_analysis::fmt_rate;
 use horde_ppo::{checkpoint, PpoConfig, PrecisionName, Trainer};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -143,19 +144,6 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// Formats an integer with thousands separators.
-pub fn thousands(x: f64) -> String {
-    let s = format!("{:.0}", x.max(0.0));
-    let mut out = String::new();
-    for (i, ch) in s.chars().enumerate() {
-        if i > 0 && (s.len() - i) % 3 == 0 {
-            out.push(',');
-        }
-        out.push(ch);
-    }
-    out
-}
-
 pub fn run(args: Args) -> Result<()> {
     let pool = super::thread_pool(args.threads)?;
     pool.install(|| run_in_pool(args, pool.current_num_threads()))
@@ -222,11 +210,11 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         let line = format!(
             "iter {:>3}/{total}  return {ret}  {:>11} env-steps/s",
             rec.iteration,
-            thousands(sps)
+            fmt_rate(sps)
         );
         if let Some(b) = &bar {
             b.set_position(rec.iteration as u64);
-            b.set_message(format!("return {ret}  {} env-steps/s", thousands(sps)));
+            b.set_message(format!("return {ret}  {} env-steps/s", fmt_rate(sps)));
         } else if !args.quiet {
             println!("{line}");
         }

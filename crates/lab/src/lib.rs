@@ -17,11 +17,11 @@
 
 mod codec;
 pub mod experiments;
-pub mod fsutil;
 pub mod recording;
 pub mod replay;
 pub mod svg;
 pub mod sweep_analysis;
 pub mod wallclock;
 
-pub use fsutil::write_atomic;
+/// Atomic file writes (temp file + rename), shared with the trainer's metrics and checkpoints.
+pub use horde_ppo::metrics::write_atomic;

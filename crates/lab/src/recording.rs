@@ -400,11 +400,9 @@ impl Recording {
 
     /// Writes the recording atomically (temp file + rename in the same directory).
     pub fn write(&self, path: &Path) -> Result<(), RecordingError> {
-        crate::fsutil::write_atomic(path, self.to_json().as_bytes()).map_err(|cause| {
-            RecordingError::Io {
-                path: path.to_path_buf(),
-                cause,
-            }
+        crate::write_atomic(path, self.to_json().as_bytes()).map_err(|cause| RecordingError::Io {
+            path: path.to_path_buf(),
+            cause,
         })
     }
 

@@ -355,11 +355,9 @@ impl WallclockTable {
 
     /// Writes the CSV atomically.
     pub fn write(&self, path: &Path) -> Result<(), WallclockError> {
-        crate::fsutil::write_atomic(path, self.to_csv().as_bytes()).map_err(|cause| {
-            WallclockError::Io {
-                path: path.to_path_buf(),
-                cause,
-            }
+        crate::write_atomic(path, self.to_csv().as_bytes()).map_err(|cause| WallclockError::Io {
+            path: path.to_path_buf(),
+            cause,
         })
     }
 
