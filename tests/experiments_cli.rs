@@ -142,6 +142,8 @@ fn sweep_prints_table_and_writes_json_and_svg() {
         "1",
         "--repeats",
         "2",
+        "--sample-steps",
+        "128",
         "--threads",
         "1",
         "--quiet",
@@ -162,7 +164,9 @@ fn sweep_prints_table_and_writes_json_and_svg() {
     );
     assert!(lines[3].starts_with("peak: "), "{out}");
     assert!(
-        out.contains("median of 2 interleaved timed iterations after 1 warm-up"),
+        out.contains(
+            "median of 2 interleaved timed samples of at least 128 env steps after 1 warm-up"
+        ),
         "{out}"
     );
 
@@ -194,6 +198,10 @@ fn sweep_prints_table_and_writes_json_and_svg() {
     let m = r["meta"]["measurements"].as_array().unwrap();
     assert_eq!(m.len(), 2);
     assert_eq!(m[0]["samples_s"].as_array().unwrap().len(), 2);
+    // Samples of at least 128 env steps: 2 iterations of 4 x 16, 1 of 8 x 16.
+    let per_sample =
+        |n: u64| m.iter().find(|x| x["num_envs"] == n).unwrap()["iterations_per_sample"].as_u64();
+    assert_eq!((per_sample(4), per_sample(8)), (Some(2), Some(1)));
 
     let svg = std::fs::read_to_string(&svg).unwrap();
     check_series(&svg, &["env_steps_per_sec"], 2);
@@ -502,20 +510,17 @@ fn wallclock_starts_a_new_table_with_pending_gpu_tiers() {
 }
 
 /// Predict, then run: 256 envs run whole PPO iterations faster than 16
-/// (shape only): the per-step and per-minibatch fixed costs (policy
-/// inference on a handful of rows, thread hand-offs) are amortised over more
-/// envs, and the fused, block-by-block update keeps its cost per env step
-/// flat as minibatches grow. Three sweeps are taken and each num_envs keeps
-/// its best, so that load from other processes during one sweep does not
-/// decide the comparison.
-///
-/// Ignored in the default run: on this 2-core machine the margin is small
-/// (measured on a quiet machine: +4 %, +6 %, +15 % in three sweeps), and under
-/// load from another process 16 envs' short iterations win instead, so as a
-/// CI gate it would fail on noise. Run it on a quiet machine with
-/// `cargo test --release --test experiments_cli -- --ignored`.
+/// (shape only): the per-step and per-minibatch fixed costs (thread
+/// hand-offs, policy inference on a handful of rows, the Adam step) are
+/// amortised over more envs, and the fused, block-by-block update keeps its
+/// cost per env step flat as minibatches grow. Measured on this 2-core
+/// machine: +14 % to +18 % on a quiet machine; with one or two busy loops
+/// competing for the cores, 256 envs still won every sweep (+4 % to +90 %).
+/// The sweep's samples are equal windows of env steps (16 iterations of 16
+/// envs against one of 256), so that load from other processes falls alike on
+/// both; three sweeps are taken and each num_envs keeps its best.
 #[test]
-#[ignore = "timing-sensitive: the 256-vs-16 margin is a few percent on 2 cores; run on a quiet machine"]
+#[cfg_attr(debug_assertions, ignore = "timing: run with --release")]
 fn predict_then_run_256_envs_outrun_16() {
     let _serial = serial();
     let d = temp_dir("predict-sweep");

@@ -26,6 +26,12 @@ pub struct Args {
     /// is reported).
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
+    /// Each timed sample runs whole iterations of one num_envs back to back
+    /// until it covers at least this many env steps (0: one iteration), so
+    /// that short and long iterations are exposed alike to load from other
+    /// processes.
+    #[arg(long, default_value_t = 32768)]
+    pub sample_steps: usize,
     /// Rollout length per iteration [default: 128, or the --config file's].
     #[arg(long)]
     pub num_steps: Option<usize>,
@@ -68,17 +74,25 @@ pub fn base_config(
 pub fn run(args: Args) -> Result<()> {
     let base = base_config(args.config.as_deref(), &args.task, args.num_steps)?;
     // Every point is validated before any is measured.
-    experiments::plan_sweep(&base, &args.num_envs, args.warmup, args.repeats)?;
+    experiments::plan_sweep(
+        &base,
+        &args.num_envs,
+        args.warmup,
+        args.repeats,
+        args.sample_steps,
+    )?;
     let pool = super::thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
     let quiet = args.quiet;
     if !quiet {
         eprintln!(
-            "warming up {} trainers ({} iteration{} each), then {} interleaved rounds of one timed iteration per num_envs",
+            "warming up {} trainers ({} iteration{} each), then {} interleaved rounds of one timed sample \
+             (whole iterations covering at least {} env steps) per num_envs",
             args.num_envs.len(),
             args.warmup,
             if args.warmup == 1 { "" } else { "s" },
-            args.repeats
+            args.repeats,
+            args.sample_steps
         );
     }
     let measured: Vec<SweepMeasurement> = pool.install(|| {
@@ -87,6 +101,7 @@ pub fn run(args: Args) -> Result<()> {
             &args.num_envs,
             args.warmup,
             args.repeats,
+            args.sample_steps,
             &mut |stage| {
                 if quiet {
                     return;
@@ -107,10 +122,12 @@ pub fn run(args: Args) -> Result<()> {
         "threads": threads,
         "warmup": args.warmup,
         "repeats": args.repeats,
+        "sample_steps": args.sample_steps,
         "num_steps": base.num_steps,
         "measured_at": horde_lab::wallclock::utc_now_rfc3339(),
-        "what": "median seconds of whole PPO iterations (rollout + GAE + update), warm-up excluded, \
-                 timed in interleaved rounds (one iteration per num_envs per round)",
+        "what": "median seconds per whole PPO iteration (rollout + GAE + update), warm-up excluded, \
+                 timed in interleaved rounds (one sample per num_envs per round; a sample is whole \
+                 iterations back to back covering at least sample_steps env steps)",
         "base_config": base,
         "base_config_note": "num_envs and total_steps are set per point",
         "measurements": measured,
@@ -120,8 +137,9 @@ pub fn run(args: Args) -> Result<()> {
     print!("{}", report.table());
     println!("{}", report.analysis.summary());
     println!(
-        "({} on {device}, {threads} threads, median of {} interleaved timed iterations after {} warm-up)",
-        base.task, args.repeats, args.warmup
+        "({} on {device}, {threads} threads, median of {} interleaved timed samples of at least {} env steps \
+         after {} warm-up)",
+        base.task, args.repeats, args.sample_steps, args.warmup
     );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)? + "\n";

@@ -41,7 +41,7 @@ fn sextet(c: u8) -> Option<u32> {
 /// (bad length, bad character, misplaced padding) on malformed input.
 pub fn base64_decode(text: &str) -> Result<Vec<u8>, String> {
     let s = text.as_bytes();
-    if s.len() % 4 != 0 {
+    if !s.len().is_multiple_of(4) {
         return Err(format!("base64 length {} is not a multiple of 4", s.len()));
     }
     let mut out = Vec::with_capacity(s.len() / 4 * 3);

@@ -63,8 +63,22 @@ pub struct SweepMeasurement {
     pub update_s: f64,
     /// Untimed warm-up iterations run first.
     pub warmup: usize,
-    /// Seconds of every timed iteration, in order.
+    /// Whole iterations run back to back in each timed sample (see
+    /// [`iterations_per_sample`]).
+    pub iterations_per_sample: usize,
+    /// Seconds per iteration of every timed sample (the sample's time over
+    /// its iterations), in order.
     pub samples_s: Vec<f64>,
+}
+
+/// Iterations per timed sample at `batch_size` env steps per iteration: as
+/// many as it takes to cover at least `sample_steps` env steps, and at least
+/// one. With equal windows, short iterations (few envs) and long ones are
+/// exposed alike to load from other processes: timing single 4 ms
+/// iterations against single 60 ms ones favours the short ones whenever the
+/// cores are shared, since a short one often runs between two preemptions.
+pub fn iterations_per_sample(batch_size: usize, sample_steps: usize) -> usize {
+    sample_steps.div_ceil(batch_size.max(1)).max(1)
 }
 
 impl SweepMeasurement {
@@ -155,14 +169,17 @@ pub fn sweep_config(
     num_envs: usize,
     warmup: usize,
     repeats: usize,
+    sample_steps: usize,
 ) -> Result<PpoConfig, ExperimentError> {
     if repeats == 0 {
         return Err(ExperimentError::ZeroRepeats);
     }
-    let iterations = warmup + repeats;
-    let total_steps = num_envs
-        .checked_mul(base.num_steps)
-        .and_then(|b| b.checked_mul(iterations))
+    let batch = num_envs.saturating_mul(base.num_steps);
+    let per_sample = iterations_per_sample(batch, sample_steps);
+    let total_steps = repeats
+        .checked_mul(per_sample)
+        .and_then(|r| r.checked_add(warmup))
+        .and_then(|i| i.checked_mul(batch))
         .unwrap_or(usize::MAX);
     validated(PpoConfig {
         num_envs,
@@ -187,11 +204,12 @@ pub fn plan_sweep(
     num_envs: &[usize],
     warmup: usize,
     repeats: usize,
+    sample_steps: usize,
 ) -> Result<Vec<PpoConfig>, ExperimentError> {
     check_num_envs_list(num_envs)?;
     num_envs
         .iter()
-        .map(|&n| sweep_config(base, n, warmup, repeats))
+        .map(|&n| sweep_config(base, n, warmup, repeats, sample_steps))
         .collect()
 }
 
@@ -223,8 +241,10 @@ pub enum SweepStage {
 
 /// Times whole PPO iterations at each of `num_envs`: every trainer is built
 /// and warmed up (`warmup` untimed iterations) first, then `repeats` rounds
-/// each time one iteration per num_envs, the starting point rotating from
-/// round to round. Interleaving the rounds spreads load from other processes
+/// each time one sample per num_envs, the starting point rotating from
+/// round to round. A sample is [`iterations_per_sample`] whole iterations
+/// back to back (covering at least `sample_steps` env steps; 0 means one
+/// iteration). Interleaving the rounds spreads load from other processes
 /// over all points instead of letting it fall on whichever point was being
 /// measured; medians over the rounds are reported, in the order given.
 /// Other hyperparameters come from `base`. Runs on the current rayon pool.
@@ -233,9 +253,10 @@ pub fn sweep(
     num_envs: &[usize],
     warmup: usize,
     repeats: usize,
+    sample_steps: usize,
     on_progress: &mut dyn FnMut(SweepStage),
 ) -> Result<Vec<SweepMeasurement>, ExperimentError> {
-    let configs = plan_sweep(base, num_envs, warmup, repeats)?;
+    let configs = plan_sweep(base, num_envs, warmup, repeats, sample_steps)?;
     let fail = |num_envs| {
         move |cause| ExperimentError::Train {
             num_envs,
@@ -253,15 +274,26 @@ pub fn sweep(
         trainers.push(trainer);
     }
     let k = trainers.len();
-    // [point][round]: (total, rollout, update) seconds.
+    let per_sample: Vec<usize> = trainers
+        .iter()
+        .map(|t| iterations_per_sample(t.config().batch_size(), sample_steps))
+        .collect();
+    // [point][round]: (total, rollout, update) seconds per iteration.
     let mut samples = vec![Vec::with_capacity(repeats); k];
     for round in 0..repeats {
         for j in 0..k {
             let i = (round + j) % k;
             let n = trainers[i].config().num_envs;
+            let (mut rollout, mut update) = (0.0, 0.0);
             let t = Instant::now();
-            let (_, split) = trainers[i].iterate(&mut |_, _| {}).map_err(fail(n))?;
-            samples[i].push((t.elapsed().as_secs_f64(), split.rollout_s, split.update_s));
+            for _ in 0..per_sample[i] {
+                let (_, split) = trainers[i].iterate(&mut |_, _| {}).map_err(fail(n))?;
+                rollout += split.rollout_s;
+                update += split.update_s;
+            }
+            let iters = per_sample[i] as f64;
+            let total = t.elapsed().as_secs_f64();
+            samples[i].push((total / iters, rollout / iters, update / iters));
         }
         on_progress(SweepStage::Round {
             done: round + 1,
@@ -271,7 +303,8 @@ pub fn sweep(
     Ok(trainers
         .iter()
         .zip(samples)
-        .map(|(trainer, s)| {
+        .zip(per_sample)
+        .map(|((trainer, s), iterations_per_sample)| {
             let cfg = trainer.config();
             let total: Vec<f64> = s.iter().map(|x| x.0).collect();
             let sec = median(&total);
@@ -283,6 +316,7 @@ pub fn sweep(
                 rollout_s: median(&s.iter().map(|x| x.1).collect::<Vec<_>>()),
                 update_s: median(&s.iter().map(|x| x.2).collect::<Vec<_>>()),
                 warmup,
+                iterations_per_sample,
                 samples_s: total,
             }
         })
@@ -297,7 +331,7 @@ pub fn time_iterations(
     warmup: usize,
     repeats: usize,
 ) -> Result<SweepMeasurement, ExperimentError> {
-    let mut v = sweep(base, &[num_envs], warmup, repeats, &mut |_| {})?;
+    let mut v = sweep(base, &[num_envs], warmup, repeats, 0, &mut |_| {})?;
     Ok(v.remove(0))
 }
 
@@ -456,22 +490,26 @@ mod tests {
             num_steps: 1,
             ..base.clone()
         };
-        let e = plan_sweep(&odd, &[8, 3], 1, 3).unwrap_err().to_string();
+        let e = plan_sweep(&odd, &[8, 3], 1, 3, 0).unwrap_err().to_string();
         assert!(
             e.contains("num_envs 3") && e.contains("num_minibatches"),
             "{e}"
         );
-        assert!(plan_sweep(&base, &[0], 1, 3)
+        assert!(plan_sweep(&base, &[0], 1, 3, 0)
             .unwrap_err()
             .to_string()
             .contains("num_envs 0"));
         assert!(matches!(
-            plan_sweep(&base, &[16], 1, 0),
+            plan_sweep(&base, &[16], 1, 0, 0),
             Err(ExperimentError::ZeroRepeats)
         ));
-        let plan = plan_sweep(&base, &[16, 64], 2, 3).unwrap();
+        let plan = plan_sweep(&base, &[16, 64], 2, 3, 0).unwrap();
         assert_eq!(plan[1].num_envs, 64);
         assert_eq!(plan[1].num_iterations(), 5);
+        // Samples of at least 3 iterations at 16 envs (16 * 128 = 2048 steps).
+        let plan = plan_sweep(&base, &[16, 64], 2, 3, 3 * 2048).unwrap();
+        assert_eq!(plan[0].num_iterations(), 2 + 3 * 3);
+        assert_eq!(plan[1].num_iterations(), 2 + 3);
         let plan = plan_tradeoff(&base, &[16, 1024]).unwrap();
         assert_eq!(plan[0].num_iterations(), 146);
         assert_eq!(plan[1].num_iterations(), 2);
@@ -507,13 +545,16 @@ mod tests {
     #[test]
     fn interleaved_sweep_reports_every_point_in_the_given_order() {
         let mut stages = Vec::new();
-        let v = sweep(&tiny(), &[8, 4], 1, 2, &mut |s| stages.push(s)).unwrap();
+        // Samples of at least 100 env steps: 1 iteration of 8 x 16, 2 of 4 x 16.
+        let v = sweep(&tiny(), &[8, 4], 1, 2, 100, &mut |s| stages.push(s)).unwrap();
         assert_eq!(v.iter().map(|m| m.num_envs).collect::<Vec<_>>(), [8, 4]);
         for m in &v {
             assert_eq!(m.samples_s.len(), 2);
             assert_eq!(m.warmup, 1);
             assert_eq!(m.batch_size, m.num_envs * 16);
         }
+        assert_eq!(v[0].iterations_per_sample, 1);
+        assert_eq!(v[1].iterations_per_sample, 2);
         assert_eq!(
             stages,
             [
@@ -525,7 +566,7 @@ mod tests {
         );
         // Nothing is measured when one point is impossible.
         let mut called = false;
-        let e = sweep(&tiny(), &[8, 0], 1, 2, &mut |_| called = true).unwrap_err();
+        let e = sweep(&tiny(), &[8, 0], 1, 2, 0, &mut |_| called = true).unwrap_err();
         assert!(matches!(e, ExperimentError::Invalid { num_envs: 0, .. }));
         assert!(!called);
     }

@@ -3,57 +3,7 @@
 //! arithmetic in a fixed order, so results do not depend on the ISA.
 
 use crate::simd::multiversion;
-use crate::tanh::{tanh_with, MulAdd};
-
-/// `C = A B + beta C` (single-threaded matrixmultiply sgemm) on slices with
-/// explicit strides. `beta == 0` means `C` is not read.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: usize,
-    csa: usize,
-    b: &[f32],
-    rsb: usize,
-    csb: usize,
-    beta: f32,
-    c: &mut [f32],
-    rsc: usize,
-    csc: usize,
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    let last = |r: usize, rs: usize, cc: usize, cs: usize| (r - 1) * rs + (cc - 1) * cs;
-    // Bounds of every element touched: checked always (cheap, once per call).
-    if k > 0 {
-        assert!(last(m, rsa, k, csa) < a.len(), "gemm: A too short");
-        assert!(last(k, rsb, n, csb) < b.len(), "gemm: B too short");
-    }
-    assert!(last(m, rsc, n, csc) < c.len(), "gemm: C too short");
-    // SAFETY: all indices touched lie within the slices (checked above), and
-    // `c` is exclusively borrowed, so it cannot alias `a` or `b`.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            rsc as isize,
-            csc as isize,
-        );
-    }
-}
+use crate::tanh::MulAdd;
 
 /// Dot product with 16 independent lanes and a fixed reduction tree.
 #[inline(always)]
@@ -79,32 +29,6 @@ pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
         s += a[i] * b[i];
     }
     s
-}
-
-#[inline(always)]
-fn bias_tanh_body<M: MulAdd>(z: &mut [f32], b: &[f32]) {
-    for zr in z.chunks_exact_mut(b.len()) {
-        for (v, &bv) in zr.iter_mut().zip(b) {
-            *v = tanh_with::<M>(*v + bv);
-        }
-    }
-}
-multiversion! {
-    /// `z[r] = tanh(z[r] + b)` in place (after a GEMM).
-    fn bias_tanh => bias_tanh_body(z: &mut [f32], b: &[f32])
-}
-
-#[inline(always)]
-fn bias_add_body<M: MulAdd>(z: &mut [f32], b: &[f32]) {
-    for zr in z.chunks_exact_mut(b.len()) {
-        for (v, &bv) in zr.iter_mut().zip(b) {
-            *v += bv;
-        }
-    }
-}
-multiversion! {
-    /// `z[r] += b` in place (linear head after a GEMM).
-    fn bias_add => bias_add_body(z: &mut [f32], b: &[f32])
 }
 
 #[inline(always)]
@@ -226,12 +150,10 @@ mod tests {
                 .map(|i| (s * key.normal(off + i as u64)) as f32)
                 .collect()
         };
-        let b = randn(0, h, 0.3);
-        let mut z1 = randn(1000, rows * h, 4.0);
-        let mut z2 = z1.clone();
-        bias_tanh(&mut z1, &b);
-        bias_tanh_body::<Soft>(&mut z2, &b);
-        assert_eq!(bits(&z1), bits(&z2));
+        let z1: Vec<f32> = randn(1000, rows * h, 4.0)
+            .into_iter()
+            .map(crate::tanh_fast)
+            .collect();
         let mut g1 = randn(9000, rows * h, 1.0);
         let mut g2 = g1.clone();
         let (mut e1, mut e2) = (vec![0.0; h], vec![0.0; h]);

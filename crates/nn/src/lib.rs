@@ -1,6 +1,7 @@
 //! Actor-critic networks for PPO, written out explicitly: forward and
-//! backward passes of a fixed tanh MLP over single-threaded
-//! [`matrixmultiply`] SGEMM, a libm-free vectorisable [`tanh_fast`], and
+//! backward passes of a fixed tanh MLP over small register-tiled matrix
+//! products (an AVX-512 kernel where the CPU has one), a libm-free
+//! vectorisable [`tanh_fast`], and
 //! Adam and global-norm clipping written out. Everything is deterministic:
 //! the same inputs give bitwise the same outputs and gradients on every run.
 //!
@@ -69,15 +70,15 @@
 //!
 //! # Determinism across machines
 //!
-//! The elementwise kernels and [`tanh_fast`] use IEEE arithmetic (including
-//! exactly rounded fused multiply-add, in hardware or emulated) in a fixed
-//! order, so their bits do not depend on the CPU or its vector width. The GEMMs use
-//! whichever matrixmultiply kernel the CPU supports (AVX-512, AVX2+FMA or
-//! SSE), so results are bitwise reproducible on one machine (and across
-//! machines with the same instruction set). matrixmultiply's `threading`
-//! feature must stay off.
+//! The matrix products, the elementwise kernels and [`tanh_fast`] use IEEE
+//! arithmetic (including exactly rounded fused multiply-add, in hardware or
+//! emulated) in a fixed order: each product element is one multiply-add
+//! chain over the inner index in increasing order. So their bits do not
+//! depend on the CPU, its vector width (AVX-512, AVX2 or baseline x86-64) or
+//! how the rows are split.
 
 mod adam;
+mod gemm;
 pub mod init;
 mod kernels;
 mod mlp;

@@ -1,6 +1,7 @@
 //! One tanh MLP `in -> hidden -> hidden -> out` with explicit forward and
 //! backward passes.
 
+use crate::gemm::{gemm, Init};
 use crate::init::orthogonal;
 use crate::kernels;
 use crate::NnError;
@@ -212,6 +213,22 @@ impl Mlp {
         offsets(self.n_in, self.hidden, self.n_out)
     }
 
+    /// Fills `w2t = W2^T` (`[hidden, hidden]`) and `w3t = W3^T`
+    /// (`[n_out, hidden]`) for the backward products.
+    fn transpose_weights(&self, w2t: &mut [f32], w3t: &mut [f32]) {
+        let (h, n) = (self.hidden, self.n_out);
+        let o = self.offs();
+        let (w2, w3) = (&self.params[o.w2..o.b2], &self.params[o.w3..o.b3]);
+        for i in 0..h {
+            for j in 0..h {
+                w2t[j * h + i] = w2[i * h + j];
+            }
+            for c in 0..n {
+                w3t[c * h + i] = w3[i * n + c];
+            }
+        }
+    }
+
     fn check_io(&self, x: &[f32], batch: usize) -> Result<(), NnError> {
         check_len("input (batch * n_in)", batch * self.n_in, x.len())
     }
@@ -261,16 +278,39 @@ impl Mlp {
             &mut h2[..rows * h],
             &mut out[..rows * n],
         );
-        // (A GEMM beats a fused non-GEMM first layer even for 5 inputs.)
-        kernels::gemm(rows, k, h, x, k, 1, &p[o.w1..o.b1], h, 1, 0.0, h1, h, 1);
-        kernels::bias_tanh(h1, &p[o.b1..o.w2]);
-        kernels::gemm(rows, h, h, h1, h, 1, &p[o.w2..o.b2], h, 1, 0.0, h2, h, 1);
-        kernels::bias_tanh(h2, &p[o.b2..o.w3]);
+        gemm(
+            rows,
+            k,
+            h,
+            x,
+            k,
+            1,
+            &p[o.w1..o.b1],
+            h,
+            h1,
+            h,
+            Init::Bias(&p[o.b1..o.w2]),
+            true,
+        );
+        gemm(
+            rows,
+            h,
+            h,
+            h1,
+            h,
+            1,
+            &p[o.w2..o.b2],
+            h,
+            h2,
+            h,
+            Init::Bias(&p[o.b2..o.w3]),
+            true,
+        );
         if n <= SMALL_OUT {
             kernels::head_small(h2, &w3t[..n * h], &p[o.b3..o.end], out);
         } else {
-            kernels::gemm(rows, h, n, h2, h, 1, &p[o.w3..o.b3], n, 1, 0.0, out, n, 1);
-            kernels::bias_add(out, &p[o.b3..o.end]);
+            let b3 = Init::Bias(&p[o.b3..o.end]);
+            gemm(rows, h, n, h2, h, 1, &p[o.w3..o.b3], n, out, n, b3, false);
         }
     }
 
@@ -345,6 +385,7 @@ impl Mlp {
             grad.fill(0.0);
             return Ok(());
         }
+        self.transpose_weights(&mut ws.w2t[..h * h], &mut ws.w3t[..n * h]);
         let dwt = &mut ws.dw3t[..n * h];
         let mut acc = GradAcc::new(grad, dwt, k, h, n);
         // Row blocks of TRAIN_BLOCK_ROWS: the per-block gradients stay in
@@ -362,6 +403,7 @@ impl Mlp {
                 r0 == 0,
                 &mut ws.dz,
                 &mut ws.dh,
+                &ws.w2t[..h * h],
                 &ws.w3t[..n * h],
                 &mut acc,
             );
@@ -373,8 +415,8 @@ impl Mlp {
 
     /// Backward pass of one row block (`rows <= TRAIN_BLOCK_ROWS`) given its
     /// inputs `x`, activations `h1`, `h2` and `d_out`, accumulating into
-    /// `acc` (overwriting the weight gradients when `first`). `w3t` is the
-    /// transposed head weight (`[n_out, hidden]`, narrow heads only).
+    /// `acc` (overwriting the weight gradients when `first`). `w2t` and
+    /// `w3t` are the transposed weights (see [`Mlp::transpose_weights`]).
     #[allow(clippy::too_many_arguments)]
     fn backward_block(
         &self,
@@ -386,31 +428,30 @@ impl Mlp {
         first: bool,
         dz: &mut [f32],
         dh: &mut [f32],
+        w2t: &[f32],
         w3t: &[f32],
         acc: &mut GradAcc<'_>,
     ) {
         let (k, h, n) = (self.n_in, self.hidden, self.n_out);
-        let o = self.offs();
-        let p = &self.params;
-        let beta = if first { 0.0 } else { 1.0 };
+        let init = if first { Init::Zero } else { Init::Acc };
         let dz = &mut dz[..rows * h];
         let dh = &mut dh[..rows * h];
         // Head and second tanh: dz = dL/d(pre-activation 2).
         if n <= SMALL_OUT {
             kernels::head_back_small(h2, d_out, w3t, dz, acc.dwt, acc.gb3, acc.gb2);
         } else {
-            kernels::gemm(h, rows, n, h2, 1, h, d_out, n, 1, beta, acc.g3, n, 1);
+            gemm(h, rows, n, h2, 1, h, d_out, n, acc.g3, n, init, false);
             kernels::colsum(d_out, acc.gb3);
             // dz = d_out W3^T
-            kernels::gemm(rows, n, h, d_out, n, 1, &p[o.w3..o.b3], 1, n, 0.0, dz, h, 1);
+            gemm(rows, n, h, d_out, n, 1, w3t, h, dz, h, Init::Zero, false);
             kernels::tanh_back_colsum(dz, h2, acc.gb2);
         }
         // Layer 2: dW2 += h1^T dz, dh = dz W2^T.
-        kernels::gemm(h, rows, h, h1, 1, h, dz, h, 1, beta, acc.g2, h, 1);
-        kernels::gemm(rows, h, h, dz, h, 1, &p[o.w2..o.b2], 1, h, 0.0, dh, h, 1);
+        gemm(h, rows, h, h1, 1, h, dz, h, acc.g2, h, init, false);
+        gemm(rows, h, h, dz, h, 1, w2t, h, dh, h, Init::Zero, false);
         // Layer 1.
         kernels::tanh_back_colsum(dh, h1, acc.gb1);
-        kernels::gemm(k, rows, h, x, 1, k, dh, h, 1, beta, acc.g1, h, 1);
+        gemm(k, rows, h, x, 1, k, dh, h, acc.g1, h, init, false);
     }
 
     /// Fused training pass: forward, loss gradient and backward over `x`
@@ -449,13 +490,6 @@ impl Mlp {
             return Ok(());
         }
         ws.ensure(h, n);
-        let o = self.offs();
-        let w3 = &self.params[o.w3..o.b3];
-        for j in 0..h {
-            for c in 0..n {
-                ws.w3t[c * h + j] = w3[j * n + c];
-            }
-        }
         let FusedWorkspace {
             h1,
             h2,
@@ -463,9 +497,12 @@ impl Mlp {
             d_out,
             dz,
             dh,
+            w2t,
             w3t,
             dw3t,
         } = ws;
+        self.transpose_weights(&mut w2t[..h * h], &mut w3t[..n * h]);
+        let w2t = &w2t[..h * h];
         let w3t = &w3t[..n * h];
         let mut acc = GradAcc::new(grad, &mut dw3t[..n * h], k, h, n);
         let mut r0 = 0;
@@ -477,7 +514,7 @@ impl Mlp {
             self.forward_block(xb, rows, h1, h2, out, w3t);
             d_out.fill(0.0);
             loss_grad(r0, out, d_out);
-            self.backward_block(xb, h1, h2, d_out, rows, r0 == 0, dz, dh, w3t, &mut acc);
+            self.backward_block(xb, h1, h2, d_out, rows, r0 == 0, dz, dh, w2t, w3t, &mut acc);
             r0 += rows;
         }
         acc.finish();
@@ -542,6 +579,7 @@ pub struct TrainWorkspace {
     out: Vec<f32>,
     dz: Vec<f32>,
     dh: Vec<f32>,
+    w2t: Vec<f32>,
     w3t: Vec<f32>,
     dw3t: Vec<f32>,
 }
@@ -567,6 +605,7 @@ impl TrainWorkspace {
         grow(&mut self.out, batch * n);
         grow(&mut self.dz, TRAIN_BLOCK_ROWS.min(batch) * h);
         grow(&mut self.dh, TRAIN_BLOCK_ROWS.min(batch) * h);
+        grow(&mut self.w2t, h * h);
         grow(&mut self.w3t, n * h);
         grow(&mut self.dw3t, n * h);
         self.dims = Some((k, h, n));
@@ -648,6 +687,7 @@ pub struct FusedWorkspace {
     d_out: Vec<f32>,
     dz: Vec<f32>,
     dh: Vec<f32>,
+    w2t: Vec<f32>,
     w3t: Vec<f32>,
     dw3t: Vec<f32>,
 }
@@ -672,6 +712,7 @@ impl FusedWorkspace {
         }
         grow(&mut self.out, r * n);
         grow(&mut self.d_out, r * n);
+        grow(&mut self.w2t, h * h);
         grow(&mut self.w3t, n * h);
         grow(&mut self.dw3t, n * h);
     }

@@ -240,17 +240,18 @@ mod tests {
         let (mut max_abs, mut max_rel, mut decreases, mut worst_drop) =
             (0.0f64, 0.0f64, 0u64, 0.0f32);
         let mut prev = 0.0f32;
-        // Through the dispatched kernel (the code path the networks use),
-        // in chunks; x + 0 = x for every x >= 0.
-        let zero = [0.0f32; 1];
+        // Through the dispatched GEMM epilogue (the code path the networks
+        // use), in chunks: C = tanh(1 * x) with 1 * x = x exactly.
+        let mut xs = vec![0.0f32; 1 << 20];
         let mut buf = vec![0.0f32; 1 << 20];
         let mut start = 0u32;
         while start <= end {
             let n = ((end - start) as usize + 1).min(buf.len());
-            for (i, v) in buf[..n].iter_mut().enumerate() {
+            for (i, v) in xs[..n].iter_mut().enumerate() {
                 *v = f32::from_bits(start + i as u32);
             }
-            crate::kernels::bias_tanh(&mut buf[..n], &zero);
+            let zero = crate::gemm::Init::Zero;
+            crate::gemm::gemm(1, 1, n, &[1.0], 1, 1, &xs, n, &mut buf, n, zero, true);
             for (i, &y) in buf[..n].iter().enumerate() {
                 let x = f32::from_bits(start + i as u32);
                 assert_eq!(

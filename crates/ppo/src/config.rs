@@ -174,7 +174,7 @@ impl PpoConfig {
                 "num_envs * num_steps overflows",
             ));
         }
-        if self.batch_size() % self.num_minibatches != 0 {
+        if !self.batch_size().is_multiple_of(self.num_minibatches) {
             return Err(bad(
                 "num_minibatches",
                 self.num_minibatches,

@@ -33,7 +33,7 @@ pub fn compute_gae(
     let n = input.num_envs;
     let len = input.rewards.len();
     assert!(
-        n > 0 && len % n == 0,
+        n > 0 && len.is_multiple_of(n),
         "rollout length must be a multiple of num_envs"
     );
     let t_max = len / n;

@@ -2,7 +2,7 @@
 //! state-independent log-std, critic), their Adam states, batched inference in
 //! fixed row chunks, and the two-core minibatch update.
 
-use crate::loss::{value_rows, LossCoefs, LossInput, PolicyLoss};
+use crate::loss::{gaussian_logprob, value_rows, LossCoefs, LossInput, PolicyLoss};
 use crate::train::TrainBatch;
 use horde_nn::{
     clip_scale, global_norm, ActorCritic, Adam, FusedWorkspace, Mlp, NnError, Workspace,
@@ -74,14 +74,66 @@ pub struct NetWorkspaces {
     critic_infer: Vec<Workspace>,
     actor_train: FusedWorkspace,
     critic_train: FusedWorkspace,
+    actor_mb: ActorRows,
+    critic_mb: CriticRows,
     value_scratch: Vec<f32>,
+}
+
+/// The minibatch rows the actor's loss reads, gathered by its thread.
+#[derive(Default)]
+struct ActorRows {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    logprobs: Vec<f32>,
+    advantages: Vec<f32>,
+}
+
+impl ActorRows {
+    /// Gathers rows `idx` of the rollout (allocates only for a larger
+    /// minibatch than any before).
+    fn gather(&mut self, b: &TrainBatch<'_>, od: usize, ad: usize) {
+        gather_rows(&mut self.obs, b.obs, b.idx, od);
+        gather_rows(&mut self.actions, b.actions, b.idx, ad);
+        gather_rows(&mut self.logprobs, b.logprobs, b.idx, 1);
+        gather_rows(&mut self.advantages, b.advantages, b.idx, 1);
+    }
+}
+
+/// The minibatch rows the critic's loss reads, gathered by its thread.
+#[derive(Default)]
+struct CriticRows {
+    obs: Vec<f32>,
+    returns: Vec<f32>,
+    values: Vec<f32>,
+}
+
+impl CriticRows {
+    fn gather(&mut self, b: &TrainBatch<'_>, od: usize) {
+        gather_rows(&mut self.obs, b.obs, b.idx, od);
+        gather_rows(&mut self.returns, b.returns, b.idx, 1);
+        gather_rows(&mut self.values, b.values, b.idx, 1);
+    }
+}
+
+/// `dst = [src row idx[0], src row idx[1], ...]` for rows of `width`.
+fn gather_rows(dst: &mut Vec<f32>, src: &[f32], idx: &[usize], width: usize) {
+    dst.clear();
+    if width == 1 {
+        dst.extend(idx.iter().map(|&k| src[k]));
+    } else {
+        for &k in idx {
+            dst.extend_from_slice(&src[k * width..(k + 1) * width]);
+        }
+    }
 }
 
 impl NetWorkspaces {
     /// Workspaces for inference on up to `max_rows` rows and for the fused
-    /// (block-by-block, any minibatch size) training pass.
-    pub fn new(net: &Net, max_rows: usize) -> Self {
+    /// (block-by-block) training pass on minibatches of `minibatch_rows`.
+    pub fn new(net: &Net, max_rows: usize, minibatch_rows: usize) -> Self {
         let chunks = max_rows.div_ceil(INFER_CHUNK).max(1);
+        let (od, ad) = (net.actor.n_in(), net.act_dim());
+        let mb = minibatch_rows;
         NetWorkspaces {
             actor_infer: (0..chunks)
                 .map(|_| Workspace::for_mlp(&net.actor))
@@ -91,8 +143,29 @@ impl NetWorkspaces {
                 .collect(),
             actor_train: FusedWorkspace::for_mlp(&net.actor),
             critic_train: FusedWorkspace::for_mlp(&net.critic),
+            actor_mb: ActorRows {
+                obs: Vec::with_capacity(mb * od),
+                actions: Vec::with_capacity(mb * ad),
+                logprobs: Vec::with_capacity(mb),
+                advantages: Vec::with_capacity(mb),
+            },
+            critic_mb: CriticRows {
+                obs: Vec::with_capacity(mb * od),
+                returns: Vec::with_capacity(mb),
+                values: Vec::with_capacity(mb),
+            },
             value_scratch: vec![0.0; max_rows.max(1)],
         }
+    }
+
+    /// The actor and critic inference workspaces, sized for `rows` rows.
+    pub(crate) fn split_infer(
+        &mut self,
+        net: &Net,
+        rows: usize,
+    ) -> (&mut [Workspace], &mut [Workspace]) {
+        self.ensure_rows(net, rows);
+        (&mut self.actor_infer, &mut self.critic_infer)
     }
 
     fn ensure_rows(&mut self, net: &Net, rows: usize) {
@@ -199,6 +272,80 @@ impl Net {
             .try_for_each(|((x, out), w)| critic.forward(x, x.len() / od, out, w))
     }
 
+    /// The actor's half of a rollout step, in fixed chunks of
+    /// [`INFER_CHUNK`] rows over the rayon pool: the policy means `[rows *
+    /// act_dim]` of `obs` `[rows * obs_dim]`, the sampled actions `mean +
+    /// exp(log_std) z` with `z = key.normal(row * act_dim + j)`, and their
+    /// log-probabilities `[rows]`. The bits do not depend on the thread count.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn actor_sample(
+        &self,
+        ws: &mut [Workspace],
+        obs: &[f32],
+        rows: usize,
+        key: Key,
+        mean: &mut [f32],
+        actions: &mut [f32],
+        logprobs: &mut [f32],
+    ) -> Result<(), NnError> {
+        let od = self.actor.n_in();
+        let ad = self.act_dim();
+        let (actor, log_std) = (&self.actor, &self.log_std[..]);
+        let chunk = |c: usize,
+                     x: &[f32],
+                     m: &mut [f32],
+                     a: &mut [f32],
+                     lp: &mut [f32],
+                     w: &mut Workspace|
+         -> Result<(), NnError> {
+            let r = x.len() / od;
+            actor.forward(x, r, m, w)?;
+            let row0 = c * INFER_CHUNK;
+            for i in 0..r {
+                let (mi, ai) = (&m[i * ad..(i + 1) * ad], &mut a[i * ad..(i + 1) * ad]);
+                for j in 0..ad {
+                    let z = key.normal(((row0 + i) * ad + j) as u64) as f32;
+                    ai[j] = mi[j] + log_std[j].exp() * z;
+                }
+                lp[i] = gaussian_logprob(ai, mi, log_std);
+            }
+            Ok(())
+        };
+        let (obs, mean) = (&obs[..rows * od], &mut mean[..rows * ad]);
+        let (actions, logprobs) = (&mut actions[..rows * ad], &mut logprobs[..rows]);
+        if rows <= INFER_CHUNK {
+            return chunk(0, obs, mean, actions, logprobs, &mut ws[0]);
+        }
+        obs.par_chunks(INFER_CHUNK * od)
+            .zip(mean.par_chunks_mut(INFER_CHUNK * ad))
+            .zip(actions.par_chunks_mut(INFER_CHUNK * ad))
+            .zip(logprobs.par_chunks_mut(INFER_CHUNK))
+            .zip(ws.par_iter_mut())
+            .enumerate()
+            .try_for_each(|(c, ((((x, m), a), lp), w))| chunk(c, x, m, a, lp, w))
+    }
+
+    /// Values `[rows]` of `obs`, in fixed chunks over the rayon pool, with
+    /// the critic workspaces of [`NetWorkspaces::split_infer`].
+    pub(crate) fn critic_forward(
+        &self,
+        ws: &mut [Workspace],
+        obs: &[f32],
+        rows: usize,
+        values: &mut [f32],
+    ) -> Result<(), NnError> {
+        let od = self.critic.n_in();
+        let critic = &self.critic;
+        let (obs, values) = (&obs[..rows * od], &mut values[..rows]);
+        if rows <= INFER_CHUNK {
+            return critic.forward(obs, rows, values, &mut ws[0]);
+        }
+        obs.par_chunks(INFER_CHUNK * od)
+            .zip(values.par_chunks_mut(INFER_CHUNK))
+            .zip(ws.par_iter_mut())
+            .try_for_each(|((x, out), w)| critic.forward(x, x.len() / od, out, w))
+    }
+
     /// One minibatch step: forward, loss, backward for actor (one core) and
     /// critic (the other), then the global norm over all parameters (torch's
     /// `clip_grad_norm_`). The clipped Adam step is applied at the start of
@@ -212,7 +359,8 @@ impl Net {
         lr: f32,
         max_norm: f32,
     ) -> Result<StepStats, NnError> {
-        let rows = b.rows;
+        let rows = b.idx.len();
+        let (od, ad) = (self.actor.n_in(), self.act_dim());
         let pending = self.pending.take();
         let Net {
             actor,
@@ -227,28 +375,35 @@ impl Net {
             ..
         } = self;
         let (actor_ws, critic_ws) = (&mut ws.actor_train, &mut ws.critic_train);
+        let (actor_mb, critic_mb) = (&mut ws.actor_mb, &mut ws.critic_mb);
+        let b = &b;
         let (policy, value) = rayon::join(
             || -> Result<_, NnError> {
                 if let Some((scale, lr)) = pending {
                     apply(adam_actor, actor.params_mut(), grad_actor, scale, lr)?;
                     apply(adam_log_std, log_std, grad_log_std, scale, lr)?;
                 }
+                actor_mb.gather(b, od, ad);
                 let inp = LossInput {
                     act_dim: log_std.len(),
                     mean: &[],
                     log_std,
                     value: &[],
-                    actions: b.actions,
-                    old_logprob: b.logprobs,
-                    advantages: b.advantages,
+                    actions: &actor_mb.actions,
+                    old_logprob: &actor_mb.logprobs,
+                    advantages: &actor_mb.advantages,
                     returns: &[],
                     old_values: &[],
                 };
                 let mut loss = PolicyLoss::new(&inp, c);
                 grad_log_std.iter_mut().for_each(|d| *d = 0.0);
-                actor.train_fused(b.obs, rows, actor_ws, grad_actor, |row0, mean, d_mean| {
-                    loss.rows(row0, mean, d_mean, grad_log_std)
-                })?;
+                actor.train_fused(
+                    &actor_mb.obs,
+                    rows,
+                    actor_ws,
+                    grad_actor,
+                    |row0, mean, d_mean| loss.rows(row0, mean, d_mean, grad_log_std),
+                )?;
                 let p = loss.finish(grad_log_std);
                 Ok((p, global_norm(&[grad_actor]), global_norm(&[grad_log_std])))
             },
@@ -256,6 +411,7 @@ impl Net {
                 if let Some((scale, lr)) = pending {
                     apply(adam_critic, critic.params_mut(), grad_critic, scale, lr)?;
                 }
+                critic_mb.gather(b, od);
                 let inp = LossInput {
                     act_dim: 1,
                     mean: &[],
@@ -264,13 +420,17 @@ impl Net {
                     actions: &[],
                     old_logprob: &[],
                     advantages: &[],
-                    returns: b.returns,
-                    old_values: b.values,
+                    returns: &critic_mb.returns,
+                    old_values: &critic_mb.values,
                 };
                 let mut v_sum = 0.0f64;
-                critic.train_fused(b.obs, rows, critic_ws, grad_critic, |row0, v, d_v| {
-                    v_sum += value_rows(&inp, c, rows, row0, v, d_v)
-                })?;
+                critic.train_fused(
+                    &critic_mb.obs,
+                    rows,
+                    critic_ws,
+                    grad_critic,
+                    |row0, v, d_v| v_sum += value_rows(&inp, c, rows, row0, v, d_v),
+                )?;
                 let v = 0.5 * (v_sum / rows as f64) as f32;
                 Ok((v, global_norm(&[grad_critic])))
             },

@@ -7,7 +7,7 @@
 
 use crate::config::{PpoConfig, PrecisionName};
 use crate::gae::{compute_gae, GaeInput};
-use crate::loss::{gaussian_logprob, LossCoefs};
+use crate::loss::LossCoefs;
 use crate::metrics::IterationRecord;
 use crate::net::{Net, NetWorkspaces};
 use horde_env::{BatchEnv, EnvConfig, Precision};
@@ -82,17 +82,6 @@ struct Rollout {
     trunc_values: Vec<f32>,
 }
 
-/// Minibatch buffers, gathered rows (preallocated once).
-struct Minibatch {
-    idx: Vec<usize>,
-    obs: Vec<f32>,
-    actions: Vec<f32>,
-    logprobs: Vec<f32>,
-    advantages: Vec<f32>,
-    returns: Vec<f32>,
-    values: Vec<f32>,
-}
-
 /// A PPO run in progress: config, env, networks, optimizer, rollout storage.
 pub struct Trainer {
     cfg: PpoConfig,
@@ -102,7 +91,6 @@ pub struct Trainer {
     pub net: Net,
     ws: NetWorkspaces,
     ro: Rollout,
-    mb: Minibatch,
     perm: Vec<usize>,
     obs_dim: usize,
     act_dim: usize,
@@ -136,7 +124,7 @@ impl Trainer {
         let (n, t) = (cfg.num_envs, cfg.num_steps);
         let len = n * t;
         let mbs = cfg.minibatch_size();
-        let ws = NetWorkspaces::new(&net, n.max(cfg.eval_envs));
+        let ws = NetWorkspaces::new(&net, n.max(cfg.eval_envs), mbs);
         Ok(Trainer {
             ro: Rollout {
                 obs: vec![0.0; len * obs_dim],
@@ -154,15 +142,6 @@ impl Trainer {
                 trunc_idx: Vec::with_capacity(n),
                 trunc_obs: Vec::with_capacity(n * obs_dim),
                 trunc_values: vec![0.0; n],
-            },
-            mb: Minibatch {
-                idx: Vec::with_capacity(mbs),
-                obs: vec![0.0; mbs * obs_dim],
-                actions: vec![0.0; mbs * act_dim],
-                logprobs: vec![0.0; mbs],
-                advantages: vec![0.0; mbs],
-                returns: vec![0.0; mbs],
-                values: vec![0.0; mbs],
             },
             perm: Vec::with_capacity(len),
             cfg,
@@ -248,7 +227,6 @@ impl Trainer {
 
     /// Collects `num_steps` control steps of every env. Returns the sum of
     /// finished episodes' returns and lengths and their count.
-    #[allow(clippy::needless_range_loop)] // env and act-dim indices into several buffers
     fn rollout(
         &mut self,
         on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
@@ -259,61 +237,67 @@ impl Trainer {
             .fold_in(stream::ACTION)
             .fold_in(self.iteration as u64);
         let (mut ep_sum, mut ep_len, mut ep_count) = (0.0f64, 0.0f64, 0usize);
+        let Trainer {
+            env, net, ws, ro, ..
+        } = self;
         for t in 0..self.cfg.num_steps {
             let base = t * n;
-            let obs_t = &mut self.ro.obs[base * od..(base + n) * od];
-            obs_t.copy_from_slice(self.env.obs());
-            let values_t = &mut self.ro.values[base..base + n];
-            self.net
-                .infer(&mut self.ws, obs_t, n, &mut self.ro.mean, values_t)?;
+            let obs_t = &mut ro.obs[base * od..(base + n) * od];
+            obs_t.copy_from_slice(env.obs());
+            let obs_t = &*obs_t;
             let skey = akey.fold_in(t as u64);
-            let log_std = &self.net.log_std;
-            let actions_t = &mut self.ro.actions[base * ad..(base + n) * ad];
-            for i in 0..n {
-                for j in 0..ad {
-                    let k = i * ad + j;
-                    let z = skey.normal(k as u64) as f32;
-                    actions_t[k] = self.ro.mean[k] + log_std[j].exp() * z;
-                }
-                self.ro.logprobs[base + i] = gaussian_logprob(
-                    &actions_t[i * ad..(i + 1) * ad],
-                    &self.ro.mean[i * ad..(i + 1) * ad],
-                    log_std,
-                );
-            }
-            let step = self.env.step(actions_t);
-            self.ro.rewards[base..base + n].copy_from_slice(step.reward);
-            self.ro.terminated[base..base + n].copy_from_slice(step.terminated);
-            self.ro.truncated[base..base + n].copy_from_slice(step.truncated);
-            self.ro.trunc_idx.clear();
-            self.ro.trunc_obs.clear();
-            for i in 0..n {
-                if step.terminated[i] || step.truncated[i] {
-                    ep_sum += step.episode_return[i] as f64;
-                    ep_len += step.episode_length[i] as f64;
-                    ep_count += 1;
-                }
-                if step.truncated[i] && !step.terminated[i] {
-                    self.ro.trunc_idx.push(i);
-                    self.ro
-                        .trunc_obs
-                        .extend_from_slice(&step.final_obs[i * od..(i + 1) * od]);
-                }
-                self.ro.final_values[base + i] = 0.0;
-            }
-            let m = self.ro.trunc_idx.len();
+            let (a_ws, c_ws) = ws.split_infer(net, n);
+            let values_t = &mut ro.values[base..base + n];
+            let actions_t = &mut ro.actions[base * ad..(base + n) * ad];
+            let logprobs_t = &mut ro.logprobs[base..base + n];
+            let (mean, rewards_t) = (&mut ro.mean, &mut ro.rewards[base..base + n]);
+            let terminated_t = &mut ro.terminated[base..base + n];
+            let truncated_t = &mut ro.truncated[base..base + n];
+            let final_values_t = &mut ro.final_values[base..base + n];
+            let (trunc_idx, trunc_obs) = (&mut ro.trunc_idx, &mut ro.trunc_obs);
+            let net = &*net;
+            // One hand-off per control step: this thread samples the actions
+            // and steps the envs while another computes the values (which
+            // only GAE needs).
+            let (acted, valued) = rayon::join(
+                || -> Result<(f64, f64, usize), TrainError> {
+                    net.actor_sample(a_ws, obs_t, n, skey, mean, actions_t, logprobs_t)?;
+                    let step = env.step(actions_t);
+                    rewards_t.copy_from_slice(step.reward);
+                    terminated_t.copy_from_slice(step.terminated);
+                    truncated_t.copy_from_slice(step.truncated);
+                    trunc_idx.clear();
+                    trunc_obs.clear();
+                    let (mut sum, mut len, mut count) = (0.0f64, 0.0f64, 0usize);
+                    for i in 0..n {
+                        if step.terminated[i] || step.truncated[i] {
+                            sum += step.episode_return[i] as f64;
+                            len += step.episode_length[i] as f64;
+                            count += 1;
+                        }
+                        if step.truncated[i] && !step.terminated[i] {
+                            trunc_idx.push(i);
+                            trunc_obs.extend_from_slice(&step.final_obs[i * od..(i + 1) * od]);
+                        }
+                    }
+                    final_values_t.fill(0.0);
+                    Ok((sum, len, count))
+                },
+                || net.critic_forward(c_ws, obs_t, n, values_t),
+            );
+            let (sum, len, count) = acted?;
+            valued?;
+            ep_sum += sum;
+            ep_len += len;
+            ep_count += count;
+            let m = ro.trunc_idx.len();
             if m > 0 {
-                self.net.critic_values(
-                    &mut self.ws,
-                    &self.ro.trunc_obs,
-                    m,
-                    &mut self.ro.trunc_values[..m],
-                )?;
-                for (k, &i) in self.ro.trunc_idx.iter().enumerate() {
-                    self.ro.final_values[base + i] = self.ro.trunc_values[k];
+                net.critic_values(ws, &ro.trunc_obs, m, &mut ro.trunc_values[..m])?;
+                for (k, &i) in ro.trunc_idx.iter().enumerate() {
+                    ro.final_values[base + i] = ro.trunc_values[k];
                 }
             }
-            on_frame(&*self.env, &self.ro.terminated[base..base + n]);
+            on_frame(&**env, &ro.terminated[base..base + n]);
         }
         let obs = self.env.obs();
         self.net
@@ -344,7 +328,6 @@ impl Trainer {
     /// means of (pg_loss, v_loss, entropy, approx_kl, clipfrac, grad_norm).
     fn update(&mut self) -> Result<[f64; 6], TrainError> {
         let cfg = &self.cfg;
-        let (od, ad) = (self.obs_dim, self.act_dim);
         let batch = cfg.batch_size();
         let mbs = cfg.minibatch_size();
         let coefs = LossCoefs {
@@ -363,30 +346,18 @@ impl Trainer {
         for epoch in 0..cfg.update_epochs {
             skey.fold_in(epoch as u64)
                 .permutation(&mut self.perm, batch);
-            for chunk in self.perm.chunks(mbs) {
-                let mb = &mut self.mb;
-                mb.idx.clear();
-                mb.idx.extend_from_slice(chunk);
-                for (r, &k) in mb.idx.iter().enumerate() {
-                    mb.obs[r * od..(r + 1) * od]
-                        .copy_from_slice(&self.ro.obs[k * od..(k + 1) * od]);
-                    mb.actions[r * ad..(r + 1) * ad]
-                        .copy_from_slice(&self.ro.actions[k * ad..(k + 1) * ad]);
-                    mb.logprobs[r] = self.ro.logprobs[k];
-                    mb.advantages[r] = self.ro.advantages[k];
-                    mb.returns[r] = self.ro.returns[k];
-                    mb.values[r] = self.ro.values[k];
-                }
+            for idx in self.perm.chunks(mbs) {
+                let ro = &self.ro;
                 let s = self.net.train_step(
                     &mut self.ws,
                     TrainBatch {
-                        rows: mbs,
-                        obs: &mb.obs,
-                        actions: &mb.actions,
-                        logprobs: &mb.logprobs,
-                        advantages: &mb.advantages,
-                        returns: &mb.returns,
-                        values: &mb.values,
+                        idx,
+                        obs: &ro.obs,
+                        actions: &ro.actions,
+                        logprobs: &ro.logprobs,
+                        advantages: &ro.advantages,
+                        returns: &ro.returns,
+                        values: &ro.values,
                     },
                     coefs,
                     lr,
@@ -452,21 +423,22 @@ pub struct EvalResult {
     pub returns: Vec<f64>,
 }
 
-/// One gathered minibatch for [`Net::train_step`].
+/// One minibatch for [`Net::train_step`]: the rollout's rows `idx` (each
+/// network's thread gathers what it needs).
 pub struct TrainBatch<'a> {
-    /// rows in the minibatch.
-    pub rows: usize,
-    /// observations `[rows * obs_dim]`.
+    /// the rollout rows in the minibatch, in order.
+    pub idx: &'a [usize],
+    /// rollout observations `[len * obs_dim]`.
     pub obs: &'a [f32],
-    /// actions `[rows * act_dim]`.
+    /// rollout actions `[len * act_dim]`.
     pub actions: &'a [f32],
-    /// rollout log-probabilities `[rows]`.
+    /// rollout log-probabilities `[len]`.
     pub logprobs: &'a [f32],
-    /// raw GAE advantages `[rows]`.
+    /// raw GAE advantages `[len]`.
     pub advantages: &'a [f32],
-    /// returns `[rows]`.
+    /// returns `[len]`.
     pub returns: &'a [f32],
-    /// rollout values `[rows]`.
+    /// rollout values `[len]`.
     pub values: &'a [f32],
 }
 

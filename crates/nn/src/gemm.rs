@@ -1,0 +1,435 @@
+//! The small, fixed-shape matrix products of the MLP, written out.
+//!
+//! Every product here is `C = init + A B` with `B` and `C` row-major and
+//! `A` read through two strides (so `A^T` costs nothing). Each element of
+//! `C` is one chain of fused multiply-adds over `p = 0..k` in increasing
+//! order, starting from its `init` value (zero, a bias, or the old `C`): the
+//! bits are therefore the same on every ISA, for any row split and any
+//! blocking of `k` into consecutive calls.
+//!
+//! Why not a GEMM crate: these matrices are tiny (`k` of 5 or 64, `n` of 64,
+//! a few hundred rows) and the weights fit in L1. matrixmultiply packs both
+//! operands on every call and has no AVX-512 kernel; measured here on the PPO
+//! update, that packing was 13.5% of the time. The AVX-512 kernel below
+//! reads `B` in place, keeps a 6 x 64 tile of `C` in 24 registers, and
+//! applies the bias and `tanh` to the tile while it is in L1. Other CPUs run
+//! the same arithmetic through the compiler's vectoriser (AVX2 with FMA) or
+//! an exact software FMA (baseline), bit for bit.
+
+use crate::tanh::{tanh_with, MulAdd};
+
+/// Where each element of `C` starts its multiply-add chain.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Init<'a> {
+    /// From zero (`C = A B`; `C` is not read).
+    Zero,
+    /// From `bias[j]` (`C = bias + A B`; `C` is not read).
+    Bias(&'a [f32]),
+    /// From the current `C` (`C += A B`).
+    Acc,
+}
+
+/// `C[i][j] = init + sum_p A(i, p) B[p][j]`, then `C = tanh(C)` if `tanh`.
+///
+/// `A(i, p) = a[i * rsa + p * csa]`, `B[p][j] = b[p * ldb + j]`,
+/// `C[i][j] = c[i * ldc + j]`, for `i < m`, `p < k`, `j < n`.
+///
+/// # Panics
+/// If a slice is too short for the shape and strides (a caller bug).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: usize,
+    csa: usize,
+    b: &[f32],
+    ldb: usize,
+    c: &mut [f32],
+    ldc: usize,
+    init: Init<'_>,
+    tanh: bool,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k > 0 {
+        assert!((m - 1) * rsa + (k - 1) * csa < a.len(), "gemm: A too short");
+        assert!((k - 1) * ldb + n <= b.len(), "gemm: B too short");
+    }
+    assert!((m - 1) * ldc + n <= c.len(), "gemm: C too short");
+    assert!(n <= ldc && (k == 0 || n <= ldb), "gemm: row stride below n");
+    if let Init::Bias(bias) = init {
+        assert!(bias.len() >= n, "gemm: bias too short");
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        use crate::simd::{level, Level};
+        match level() {
+            // SAFETY: AVX-512F and FMA were detected on this CPU; the bounds
+            // of every access were checked above.
+            Level::Avx512 => unsafe {
+                return avx512::gemm(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh);
+            },
+            // SAFETY: AVX2 and FMA were detected on this CPU.
+            Level::Avx2 => unsafe {
+                return gemm_avx2(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh);
+            },
+            Level::Base => {}
+        }
+    }
+    gemm_body::<crate::tanh::Soft>(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_avx2(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: usize,
+    csa: usize,
+    b: &[f32],
+    ldb: usize,
+    c: &mut [f32],
+    ldc: usize,
+    init: Init<'_>,
+    tanh: bool,
+) {
+    gemm_body::<crate::tanh::Hw>(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh)
+}
+
+/// The portable version: row by row, one vectorisable pass over `j` per `p`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gemm_body<M: MulAdd>(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: usize,
+    csa: usize,
+    b: &[f32],
+    ldb: usize,
+    c: &mut [f32],
+    ldc: usize,
+    init: Init<'_>,
+    tanh: bool,
+) {
+    for i in 0..m {
+        let crow = &mut c[i * ldc..i * ldc + n];
+        match init {
+            Init::Zero => crow.fill(0.0),
+            Init::Bias(bias) => crow.copy_from_slice(&bias[..n]),
+            Init::Acc => {}
+        }
+        for p in 0..k {
+            let aip = a[i * rsa + p * csa];
+            let brow = &b[p * ldb..p * ldb + n];
+            for (cv, &bv) in crow.iter_mut().zip(brow) {
+                *cv = M::fma(aip, bv, *cv);
+            }
+        }
+        if tanh {
+            crow.iter_mut().for_each(|v| *v = tanh_with::<M>(*v));
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::Init;
+    use crate::tanh::{tanh_with, Hw};
+    use std::arch::x86_64::*;
+
+    /// Rows per register tile.
+    const MR: usize = 6;
+    /// Columns per register tile (four 16-lane vectors).
+    const NR: usize = 64;
+
+    /// Pointers and strides shared by every tile of one call.
+    #[derive(Clone, Copy)]
+    struct Args {
+        k: usize,
+        a: *const f32,
+        rsa: usize,
+        csa: usize,
+        b: *const f32,
+        ldb: usize,
+        c: *mut f32,
+        ldc: usize,
+        bias: *const f32,
+        mode: u8,
+        tanh: bool,
+    }
+
+    const ZERO: u8 = 0;
+    const BIAS: u8 = 1;
+    const ACC: u8 = 2;
+
+    /// See [`super::gemm`]; the caller has checked the bounds.
+    #[target_feature(enable = "avx512f,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[f32],
+        rsa: usize,
+        csa: usize,
+        b: &[f32],
+        ldb: usize,
+        c: &mut [f32],
+        ldc: usize,
+        init: Init<'_>,
+        tanh: bool,
+    ) {
+        let (mode, bias) = match init {
+            Init::Zero => (ZERO, std::ptr::null()),
+            Init::Bias(bias) => (BIAS, bias.as_ptr()),
+            Init::Acc => (ACC, std::ptr::null()),
+        };
+        let args = Args {
+            k,
+            a: a.as_ptr(),
+            rsa,
+            csa,
+            b: b.as_ptr(),
+            ldb,
+            c: c.as_mut_ptr(),
+            ldc,
+            bias,
+            mode,
+            tanh,
+        };
+        let mut j0 = 0;
+        while j0 < n {
+            let w = (n - j0).min(NR);
+            let nv = w.div_ceil(16);
+            let tail = w - (nv - 1) * 16;
+            let mask: __mmask16 = if tail == 16 {
+                0xffff
+            } else {
+                (1u16 << tail) - 1
+            };
+            let mut i0 = 0;
+            while i0 < m {
+                let mr = (m - i0).min(MR);
+                // SAFETY (for every arm): rows i0..i0+mr and columns
+                // j0..j0+w lie within the checked shape.
+                unsafe {
+                    match (mr, nv) {
+                        (6, 4) => tile::<6, 4>(args, i0, j0, mask),
+                        (6, 3) => tile::<6, 3>(args, i0, j0, mask),
+                        (6, 2) => tile::<6, 2>(args, i0, j0, mask),
+                        (6, _) => tile::<6, 1>(args, i0, j0, mask),
+                        (5, 4) => tile::<5, 4>(args, i0, j0, mask),
+                        (5, 3) => tile::<5, 3>(args, i0, j0, mask),
+                        (5, 2) => tile::<5, 2>(args, i0, j0, mask),
+                        (5, _) => tile::<5, 1>(args, i0, j0, mask),
+                        (4, 4) => tile::<4, 4>(args, i0, j0, mask),
+                        (4, 3) => tile::<4, 3>(args, i0, j0, mask),
+                        (4, 2) => tile::<4, 2>(args, i0, j0, mask),
+                        (4, _) => tile::<4, 1>(args, i0, j0, mask),
+                        (3, 4) => tile::<3, 4>(args, i0, j0, mask),
+                        (3, 3) => tile::<3, 3>(args, i0, j0, mask),
+                        (3, 2) => tile::<3, 2>(args, i0, j0, mask),
+                        (3, _) => tile::<3, 1>(args, i0, j0, mask),
+                        (2, 4) => tile::<2, 4>(args, i0, j0, mask),
+                        (2, 3) => tile::<2, 3>(args, i0, j0, mask),
+                        (2, 2) => tile::<2, 2>(args, i0, j0, mask),
+                        (2, _) => tile::<2, 1>(args, i0, j0, mask),
+                        (_, 4) => tile::<1, 4>(args, i0, j0, mask),
+                        (_, 3) => tile::<1, 3>(args, i0, j0, mask),
+                        (_, 2) => tile::<1, 2>(args, i0, j0, mask),
+                        (_, _) => tile::<1, 1>(args, i0, j0, mask),
+                    }
+                }
+                i0 += mr;
+            }
+            j0 += NR;
+        }
+    }
+
+    /// Mask of vector `v` of `NV` (only the last one can be partial).
+    #[inline(always)]
+    fn lane_mask<const NV: usize>(v: usize, last: __mmask16) -> __mmask16 {
+        if v + 1 == NV {
+            last
+        } else {
+            0xffff
+        }
+    }
+
+    /// One `R x (16 NV)` tile of `C` at rows `i0..`, columns `j0..`.
+    #[inline(always)]
+    unsafe fn tile<const R: usize, const NV: usize>(
+        g: Args,
+        i0: usize,
+        j0: usize,
+        last: __mmask16,
+    ) {
+        // SAFETY: the caller guarantees every touched index is in bounds;
+        // masked lanes are neither read nor written.
+        unsafe {
+            let mut acc = [[_mm512_setzero_ps(); NV]; R];
+            match g.mode {
+                BIAS => {
+                    for v in 0..NV {
+                        let m = lane_mask::<NV>(v, last);
+                        let bv = _mm512_maskz_loadu_ps(m, g.bias.add(j0 + 16 * v));
+                        for row in acc.iter_mut() {
+                            row[v] = bv;
+                        }
+                    }
+                }
+                ACC => {
+                    for (r, row) in acc.iter_mut().enumerate() {
+                        let cp = g.c.add((i0 + r) * g.ldc + j0);
+                        for (v, x) in row.iter_mut().enumerate() {
+                            let m = lane_mask::<NV>(v, last);
+                            *x = _mm512_maskz_loadu_ps(m, cp.add(16 * v));
+                        }
+                    }
+                }
+                _ => {}
+            }
+            let mut ap = g.a.add(i0 * g.rsa);
+            let mut bp = g.b.add(j0);
+            for _ in 0..g.k {
+                let mut bv = [_mm512_setzero_ps(); NV];
+                for (v, x) in bv.iter_mut().enumerate() {
+                    let m = lane_mask::<NV>(v, last);
+                    *x = _mm512_maskz_loadu_ps(m, bp.add(16 * v));
+                }
+                for (r, row) in acc.iter_mut().enumerate() {
+                    let av = _mm512_set1_ps(*ap.add(r * g.rsa));
+                    for (x, &bvv) in row.iter_mut().zip(&bv) {
+                        *x = _mm512_fmadd_ps(av, bvv, *x);
+                    }
+                }
+                ap = ap.add(g.csa);
+                bp = bp.add(g.ldb);
+            }
+            for (r, row) in acc.iter().enumerate() {
+                let cp = g.c.add((i0 + r) * g.ldc + j0);
+                for (v, &x) in row.iter().enumerate() {
+                    _mm512_mask_storeu_ps(cp.add(16 * v), lane_mask::<NV>(v, last), x);
+                }
+                if g.tanh {
+                    let w = (NV - 1) * 16 + last.count_ones() as usize;
+                    let crow = std::slice::from_raw_parts_mut(cp, w);
+                    crow.iter_mut().for_each(|x| *x = tanh_with::<Hw>(*x));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tanh::Soft;
+    use horde_rng::Key;
+
+    fn randn(seed: u64, n: usize) -> Vec<f32> {
+        let key = Key::from_seed(seed);
+        (0..n).map(|i| key.normal(i as u64) as f32).collect()
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Shapes around every tile edge: rows 1..=13, columns 1..=70, and the
+    /// transposed-A access.
+    #[test]
+    fn matches_f64_reference_and_the_software_fma_bits() {
+        let mut checked = 0;
+        for &(m, k, n) in &[
+            (1, 1, 1),
+            (5, 3, 16),
+            (6, 5, 64),
+            (7, 64, 64),
+            (13, 9, 70),
+            (12, 17, 33),
+            (4, 64, 130),
+            (256, 64, 64),
+        ] {
+            for transposed in [false, true] {
+                let (rsa, csa) = if transposed { (1, m + 2) } else { (k + 1, 1) };
+                let a = randn(1, (m - 1) * rsa + (k - 1) * csa + 1);
+                let ldb = n + 3;
+                let b = randn(2, k * ldb);
+                let bias = randn(3, n);
+                let ldc = n + 1;
+                let c0 = randn(4, m * ldc);
+                for (mode, init) in [(0, Init::Zero), (1, Init::Bias(&bias)), (2, Init::Acc)] {
+                    for tanh in [false, true] {
+                        let mut c = c0.clone();
+                        gemm(m, k, n, &a, rsa, csa, &b, ldb, &mut c, ldc, init, tanh);
+                        let mut soft = c0.clone();
+                        gemm_body::<Soft>(
+                            m, k, n, &a, rsa, csa, &b, ldb, &mut soft, ldc, init, tanh,
+                        );
+                        assert_eq!(bits(&c), bits(&soft), "{m}x{k}x{n} mode {mode}");
+                        for i in 0..m {
+                            for j in 0..ldc {
+                                let got = c[i * ldc + j];
+                                if j >= n {
+                                    assert_eq!(got.to_bits(), c0[i * ldc + j].to_bits());
+                                    continue;
+                                }
+                                let mut s = match mode {
+                                    0 => 0.0,
+                                    1 => bias[j] as f64,
+                                    _ => c0[i * ldc + j] as f64,
+                                };
+                                for p in 0..k {
+                                    s += a[i * rsa + p * csa] as f64 * b[p * ldb + j] as f64;
+                                }
+                                let want = if tanh { s.tanh() } else { s };
+                                let tol = 1e-5 * (1.0 + (k as f64).sqrt() * 4.0);
+                                assert!(
+                                    (got as f64 - want).abs() < tol,
+                                    "{m}x{k}x{n} ({i},{j}): {got} vs {want}"
+                                );
+                                checked += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 100_000);
+    }
+
+    #[test]
+    fn splitting_k_into_accumulating_calls_gives_the_same_bits() {
+        let (m, k, n) = (9, 40, 64);
+        let a = randn(5, m * k);
+        let b = randn(6, k * n);
+        let mut whole = vec![0.0; m * n];
+        gemm(m, k, n, &a, k, 1, &b, n, &mut whole, n, Init::Zero, false);
+        let mut split = vec![0.0; m * n];
+        gemm(m, 15, n, &a, k, 1, &b, n, &mut split, n, Init::Zero, false);
+        gemm(
+            m,
+            k - 15,
+            n,
+            &a[15..],
+            k,
+            1,
+            &b[15 * n..],
+            n,
+            &mut split,
+            n,
+            Init::Acc,
+            false,
+        );
+        assert_eq!(bits(&whole), bits(&split));
+    }
+}
