@@ -63,9 +63,9 @@ pub struct Cliff {
 pub struct SweepAnalysis {
     /// The point of highest throughput.
     pub peak: SweepPoint,
-    /// The first num_envs whose successor gains less than `plateau_gain`
-    /// (relative); `None` when throughput still grows by more than that at
-    /// every step, i.e. the sweep did not reach the plateau.
+    /// The first num_envs that no larger num_envs beats by `plateau_gain`
+    /// (relative) or more; `None` when even the second-largest point is beaten
+    /// by that much, i.e. the sweep did not reach the plateau.
     pub plateau_at: Option<usize>,
     /// The relative gain threshold that defined the plateau.
     pub plateau_gain: f64,
@@ -115,8 +115,8 @@ pub fn analyse(points: &[SweepPoint]) -> Result<SweepAnalysis, SweepError> {
     analyse_with(points, DEFAULT_PLATEAU_GAIN, DEFAULT_CLIFF_DROP)
 }
 
-/// Analyses a sweep: the peak, the plateau (first N whose successor gains less
-/// than `plateau_gain`), and the cliff (first N after the peak more than
+/// Analyses a sweep: the peak, the plateau (first N that no larger N beats by
+/// `plateau_gain` or more), and the cliff (first N after the peak more than
 /// `cliff_drop` below it). Points may come in any order.
 pub fn analyse_with(
     points: &[SweepPoint],
@@ -136,10 +136,15 @@ pub fn analyse_with(
         }
     }
     let peak = v[peak_idx];
-    let plateau_at = v
-        .windows(2)
-        .find(|w| w[1].env_steps_per_sec < w[0].env_steps_per_sec * (1.0 + plateau_gain))
-        .map(|w| w[0].num_envs);
+    // The first point that no larger num_envs beats by `plateau_gain` or
+    // more (not just its successor: one noisy flat step followed by a real
+    // rise is not a plateau).
+    let plateau_at = (0..v.len().saturating_sub(1))
+        .find(|&i| {
+            let limit = v[i].env_steps_per_sec * (1.0 + plateau_gain);
+            v[i + 1..].iter().all(|p| p.env_steps_per_sec < limit)
+        })
+        .map(|i| v[i].num_envs);
     let cliff = v[peak_idx + 1..]
         .iter()
         .find(|p| p.env_steps_per_sec < peak.env_steps_per_sec * (1.0 - cliff_drop))
@@ -319,7 +324,7 @@ pub fn format_sweep_table(rows: &[SweepRow], analysis: &SweepAnalysis) -> String
             marks.push("peak".to_string());
         }
         if Some(r.num_envs) == analysis.plateau_at && r.num_envs != analysis.peak.num_envs {
-            marks.push("plateau: next step gains little".to_string());
+            marks.push("plateau: more envs gain little".to_string());
         }
         if let Some(c) = &analysis.cliff {
             if c.num_envs == r.num_envs {
@@ -529,6 +534,22 @@ mod tests {
         assert!(!a.peak_is_last);
         let s = a.summary();
         assert!(s.contains("104,544") && s.contains("1024"), "{s}");
+    }
+
+    #[test]
+    fn a_flat_step_before_a_real_rise_is_not_the_plateau() {
+        // 16 -> 64 gains 3 %, but 256 is 15 % above 16 and 11 % above 64:
+        // more envs still buy throughput until 256.
+        let p = pts(&[
+            (16, 506_000.0),
+            (64, 521_000.0),
+            (256, 580_000.0),
+            (1024, 581_000.0),
+        ]);
+        let a = analyse(&p).unwrap();
+        assert_eq!(a.plateau_at, Some(256));
+        assert_eq!(a.peak.num_envs, 1024);
+        assert_eq!(a.cliff, None);
     }
 
     #[test]

@@ -13,8 +13,9 @@
 //! update, that packing was 13.5% of the time. The AVX-512 kernel below
 //! reads `B` in place, keeps a 6 x 64 tile of `C` in 24 registers, and
 //! applies the bias and `tanh` to the tile while it is in L1. Other CPUs run
-//! the same arithmetic through the compiler's vectoriser (AVX2 with FMA) or
-//! an exact software FMA (baseline), bit for bit.
+//! the same arithmetic through the compiler's vectoriser (AVX2 with FMA on
+//! x86-64, NEON FMA on aarch64) or an exact software FMA (baseline x86-64),
+//! bit for bit.
 
 use crate::tanh::{tanh_with, MulAdd};
 
@@ -79,7 +80,7 @@ pub(crate) fn gemm(
             Level::Base => {}
         }
     }
-    gemm_body::<crate::tanh::Soft>(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh)
+    gemm_body::<crate::tanh::Baseline>(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -319,8 +320,13 @@ mod avx512 {
                 for (v, &x) in row.iter().enumerate() {
                     _mm512_mask_storeu_ps(cp.add(16 * v), lane_mask::<NV>(v, last), x);
                 }
-                if g.tanh {
-                    let w = (NV - 1) * 16 + last.count_ones() as usize;
+            }
+            // tanh once the whole tile is stored (and its registers free),
+            // while it is in L1.
+            if g.tanh {
+                let w = (NV - 1) * 16 + last.count_ones() as usize;
+                for r in 0..R {
+                    let cp = g.c.add((i0 + r) * g.ldc + j0);
                     let crow = std::slice::from_raw_parts_mut(cp, w);
                     crow.iter_mut().for_each(|x| *x = tanh_with::<Hw>(*x));
                 }

@@ -42,7 +42,8 @@ pub(crate) fn level() -> Level {
 
 /// Defines `pub(crate) fn $name(args)` that runs the `#[inline(always)]`
 /// function `$body::<M: MulAdd>(args)` compiled for the CPU's best level,
-/// with hardware FMA where the level has it and exact software FMA otherwise.
+/// with hardware FMA where the level has it and [`crate::tanh::Baseline`]
+/// otherwise.
 macro_rules! multiversion {
     ($(#[$meta:meta])* fn $name:ident => $body:ident ($($arg:ident : $ty:ty),* $(,)?)) => {
         $(#[$meta])*
@@ -65,7 +66,7 @@ macro_rules! multiversion {
                     $crate::simd::Level::Base => {}
                 }
             }
-            $body::<$crate::tanh::Soft>($($arg),*)
+            $body::<$crate::tanh::Baseline>($($arg),*)
         }
     };
 }

@@ -22,9 +22,21 @@ impl MulAdd for Hw {
     }
 }
 
+/// The FMA of a build without run-time dispatch: the hardware instruction on
+/// aarch64 (where FMA is part of the base instruction set), the exact
+/// software emulation elsewhere. Same bits either way.
+#[cfg(target_arch = "aarch64")]
+pub(crate) type Baseline = Hw;
+/// The FMA of a build without run-time dispatch: the hardware instruction on
+/// aarch64 (where FMA is part of the base instruction set), the exact
+/// software emulation elsewhere. Same bits either way.
+#[cfg(not(target_arch = "aarch64"))]
+pub(crate) type Baseline = Soft;
+
 /// Exact FMA from `f64` arithmetic: the product is exact in `f64`, the sum
 /// is rounded to odd (TwoSum error term), and a round-to-odd result in 53
 /// bits rounds correctly to 24 bits (Boldo and Melquiond, 2008).
+#[cfg_attr(target_arch = "aarch64", allow(dead_code))]
 pub(crate) struct Soft;
 
 impl MulAdd for Soft {
@@ -86,7 +98,7 @@ const LN2_LO: f32 = 1.428_606_8e-6;
 /// run time.
 #[inline(always)]
 pub fn tanh_fast(x: f32) -> f32 {
-    if cfg!(target_feature = "fma") {
+    if cfg!(any(target_feature = "fma", target_arch = "aarch64")) {
         tanh_with::<Hw>(x)
     } else {
         tanh_with::<Soft>(x)
