@@ -11,9 +11,10 @@ use horde_rng::Key;
 const SMALL_OUT: usize = 8;
 /// Rows per block in [`Mlp::forward`] (keeps the activations in L1/L2).
 pub const INFER_BLOCK_ROWS: usize = 256;
-/// Rows per block in [`Mlp::backward`] and [`Mlp::train_fused`] (equal to
-/// matrixmultiply's f32 `kc`, so one block is one k-panel of the weight
-/// gradient GEMMs).
+/// Rows per block in [`Mlp::backward`] and [`Mlp::train_fused`]: one
+/// block's activations and gradients (4 x 64 KB at hidden 64) stay in L2.
+/// The weight gradients continue one multiply-add chain per element from
+/// block to block, so their bits do not depend on this size.
 pub const TRAIN_BLOCK_ROWS: usize = 256;
 
 /// Where one tensor lives in [`Mlp::params`] (for checkpoints).
@@ -389,8 +390,7 @@ impl Mlp {
         let dwt = &mut ws.dw3t[..n * h];
         let mut acc = GradAcc::new(grad, dwt, k, h, n);
         // Row blocks of TRAIN_BLOCK_ROWS: the per-block gradients stay in
-        // cache and the weight gradients accumulate block after block (the
-        // same k-blocking matrixmultiply applies inside one long GEMM).
+        // cache and the weight gradients accumulate block after block.
         let mut r0 = 0;
         while r0 < b {
             let rows = TRAIN_BLOCK_ROWS.min(b - r0);

@@ -86,3 +86,31 @@ fn learns_well_above_random() {
     assert!(last > 2.0 * first, "training return {first} -> {last}");
     assert!(eval > 100.0, "eval return {eval}");
 }
+
+/// The learning band at the defaults (64 envs, 300k env steps): the median
+/// eval return over seeds 0-9. Measured: 458.1 335.4 265.6 265.2 250.4 500.0
+/// 361.6 353.7 211.0 360.5 (median 344.6; over seeds 0-19, 343.7); the
+/// JAX/MJX reference's median is about 330. A median of five seeds moves by
+/// more than 100 with the rounding of the arithmetic alone, so the band is
+/// checked over ten; broken learning (a wrong gradient, GAE or sampling)
+/// lands far below 280.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "ten real training runs: run with --release"
+)]
+fn default_config_learns_in_the_reference_band_over_ten_seeds() {
+    let mut evals: Vec<f64> = (0..10)
+        .map(|seed| {
+            let (_, _, eval) = run(PpoConfig {
+                seed,
+                ..PpoConfig::default()
+            });
+            eval
+        })
+        .collect();
+    let shown = format!("{evals:?}");
+    evals.sort_by(f64::total_cmp);
+    let median = 0.5 * (evals[4] + evals[5]);
+    assert!(median >= 280.0, "median {median} of {shown}");
+}
