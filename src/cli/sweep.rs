@@ -148,8 +148,8 @@ pub fn run(args: Args) -> Result<()> {
     }
     if let Some(path) = &args.plot {
         let subtitle = format!(
-            "{} · {device} · {threads} threads · median of {} iterations",
-            base.task, args.repeats
+            "{} · {device} · {threads} threads · median of {} samples of at least {} env steps",
+            base.task, args.repeats, args.sample_steps
         );
         let svg = report.svg(Some(&subtitle))?;
         horde_lab::write_atomic(path, svg.as_bytes())
