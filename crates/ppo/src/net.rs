@@ -223,33 +223,10 @@ impl Net {
         mean: &mut [f32],
         values: &mut [f32],
     ) -> Result<(), NnError> {
-        ws.ensure_rows(self, rows);
-        let od = self.actor.n_in();
-        let ad = self.act_dim();
-        let (actor, critic) = (&self.actor, &self.critic);
-        let (a_ws, c_ws) = (&mut ws.actor_infer, &mut ws.critic_infer);
-        let obs = &obs[..rows * od];
-        if rows <= INFER_CHUNK {
-            // One chunk per network: skip the parallel-iterator machinery.
-            let (a, c) = rayon::join(
-                || actor.forward(obs, rows, &mut mean[..rows * ad], &mut a_ws[0]),
-                || critic.forward(obs, rows, &mut values[..rows], &mut c_ws[0]),
-            );
-            return a.and(c);
-        }
+        let (a_ws, c_ws) = ws.split_infer(self, rows);
         let (a, c) = rayon::join(
-            || {
-                obs.par_chunks(INFER_CHUNK * od)
-                    .zip(mean[..rows * ad].par_chunks_mut(INFER_CHUNK * ad))
-                    .zip(a_ws.par_iter_mut())
-                    .try_for_each(|((x, out), w)| actor.forward(x, x.len() / od, out, w))
-            },
-            || {
-                obs.par_chunks(INFER_CHUNK * od)
-                    .zip(values[..rows].par_chunks_mut(INFER_CHUNK))
-                    .zip(c_ws.par_iter_mut())
-                    .try_for_each(|((x, out), w)| critic.forward(x, x.len() / od, out, w))
-            },
+            || self.actor_forward(a_ws, obs, rows, mean),
+            || self.critic_forward(c_ws, obs, rows, values),
         );
         a.and(c)
     }
@@ -262,14 +239,29 @@ impl Net {
         rows: usize,
         values: &mut [f32],
     ) -> Result<(), NnError> {
-        ws.ensure_rows(self, rows);
-        let od = self.critic.n_in();
-        let critic = &self.critic;
-        obs[..rows * od]
-            .par_chunks(INFER_CHUNK * od)
-            .zip(values[..rows].par_chunks_mut(INFER_CHUNK))
-            .zip(ws.critic_infer.par_iter_mut())
-            .try_for_each(|((x, out), w)| critic.forward(x, x.len() / od, out, w))
+        let (_, c_ws) = ws.split_infer(self, rows);
+        self.critic_forward(c_ws, obs, rows, values)
+    }
+
+    /// Policy means `[rows * act_dim]` of `obs`, in fixed chunks over the
+    /// rayon pool, with the actor workspaces of [`NetWorkspaces::split_infer`].
+    fn actor_forward(
+        &self,
+        ws: &mut [Workspace],
+        obs: &[f32],
+        rows: usize,
+        mean: &mut [f32],
+    ) -> Result<(), NnError> {
+        let (od, ad) = (self.actor.n_in(), self.act_dim());
+        let actor = &self.actor;
+        let (obs, mean) = (&obs[..rows * od], &mut mean[..rows * ad]);
+        if rows <= INFER_CHUNK {
+            return actor.forward(obs, rows, mean, &mut ws[0]);
+        }
+        obs.par_chunks(INFER_CHUNK * od)
+            .zip(mean.par_chunks_mut(INFER_CHUNK * ad))
+            .zip(ws.par_iter_mut())
+            .try_for_each(|((x, out), w)| actor.forward(x, x.len() / od, out, w))
     }
 
     /// The actor's half of a rollout step, in fixed chunks of

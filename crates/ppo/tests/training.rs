@@ -36,6 +36,23 @@ fn same_seed_same_bits_for_1_and_2_threads() {
 }
 
 #[test]
+fn several_inference_chunks_give_the_same_bits_for_1_and_2_threads() {
+    // 600 envs: inference and sampling run in chunks of 256, 256 and 88 rows.
+    let cfg = PpoConfig {
+        seed: 5,
+        num_envs: 600,
+        num_steps: 8,
+        total_steps: 600 * 8 * 2,
+        eval_envs: 8,
+        eval_steps: 50,
+        ..PpoConfig::default()
+    };
+    let a = pool(1).install(|| run(cfg.clone()));
+    let b = pool(2).install(|| run(cfg));
+    assert_eq!(a, b);
+}
+
+#[test]
 fn resume_continues_bit_for_bit() {
     let cfg = small(7);
     let straight = run(cfg.clone());
