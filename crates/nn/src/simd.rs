@@ -7,6 +7,7 @@ use std::sync::OnceLock;
 
 /// Instruction-set levels the kernels are compiled for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) enum Level {
     /// Baseline target (SSE2 on x86-64).
     Base,
@@ -20,6 +21,7 @@ pub(crate) enum Level {
 
 /// The level of this CPU, detected once.
 #[inline]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) fn level() -> Level {
     static LEVEL: OnceLock<Level> = OnceLock::new();
     *LEVEL.get_or_init(|| {
