@@ -382,6 +382,16 @@ mod tests {
                             m, k, n, &a, rsa, csa, &b, ldb, &mut soft, ldc, init, tanh,
                         );
                         assert_eq!(bits(&c), bits(&soft), "{m}x{k}x{n} mode {mode}");
+                        #[cfg(target_arch = "x86_64")]
+                        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                            // The AVX2 path too, whatever this CPU dispatches to.
+                            let mut c2 = c0.clone();
+                            // SAFETY: AVX2 and FMA were just detected.
+                            unsafe {
+                                gemm_avx2(m, k, n, &a, rsa, csa, &b, ldb, &mut c2, ldc, init, tanh)
+                            };
+                            assert_eq!(bits(&c2), bits(&soft), "avx2 {m}x{k}x{n} mode {mode}");
+                        }
                         for i in 0..m {
                             for j in 0..ldc {
                                 let got = c[i * ldc + j];
