@@ -64,77 +64,75 @@ pub(crate) fn gemm(
     if let Init::Bias(bias) = init {
         assert!(bias.len() >= n, "gemm: bias too short");
     }
+    let p = Product {
+        m,
+        k,
+        n,
+        a,
+        rsa,
+        csa,
+        b,
+        ldb,
+        ldc,
+        init,
+        tanh,
+    };
     #[cfg(target_arch = "x86_64")]
     {
         use crate::simd::{level, Level};
         match level() {
             // SAFETY: AVX-512F and FMA were detected on this CPU; the bounds
             // of every access were checked above.
-            Level::Avx512 => unsafe {
-                return avx512::gemm(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh);
-            },
+            Level::Avx512 => return unsafe { avx512::gemm(p, c) },
             // SAFETY: AVX2 and FMA were detected on this CPU.
-            Level::Avx2 => unsafe {
-                return gemm_avx2(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh);
-            },
+            Level::Avx2 => return unsafe { gemm_avx2(p, c) },
             Level::Base => {}
         }
     }
-    gemm_body::<crate::tanh::Baseline>(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh)
+    gemm_body::<crate::tanh::Baseline>(p, c)
+}
+
+/// The operands, shape and strides of one [`gemm`] call (everything but `C`).
+#[derive(Clone, Copy)]
+struct Product<'a> {
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &'a [f32],
+    rsa: usize,
+    csa: usize,
+    b: &'a [f32],
+    ldb: usize,
+    ldc: usize,
+    init: Init<'a>,
+    tanh: bool,
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn gemm_avx2(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: usize,
-    csa: usize,
-    b: &[f32],
-    ldb: usize,
-    c: &mut [f32],
-    ldc: usize,
-    init: Init<'_>,
-    tanh: bool,
-) {
-    gemm_body::<crate::tanh::Hw>(m, k, n, a, rsa, csa, b, ldb, c, ldc, init, tanh)
+unsafe fn gemm_avx2(p: Product<'_>, c: &mut [f32]) {
+    gemm_body::<crate::tanh::Hw>(p, c)
 }
 
 /// The portable version: row by row, one vectorisable pass over `j` per `p`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn gemm_body<M: MulAdd>(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    rsa: usize,
-    csa: usize,
-    b: &[f32],
-    ldb: usize,
-    c: &mut [f32],
-    ldc: usize,
-    init: Init<'_>,
-    tanh: bool,
-) {
-    for i in 0..m {
-        let crow = &mut c[i * ldc..i * ldc + n];
-        match init {
+fn gemm_body<M: MulAdd>(g: Product<'_>, c: &mut [f32]) {
+    let n = g.n;
+    for i in 0..g.m {
+        let crow = &mut c[i * g.ldc..i * g.ldc + n];
+        match g.init {
             Init::Zero => crow.fill(0.0),
             Init::Bias(bias) => crow.copy_from_slice(&bias[..n]),
             Init::Acc => {}
         }
-        for p in 0..k {
-            let aip = a[i * rsa + p * csa];
-            let brow = &b[p * ldb..p * ldb + n];
+        for p in 0..g.k {
+            let aip = g.a[i * g.rsa + p * g.csa];
+            let brow = &g.b[p * g.ldb..p * g.ldb + n];
             for (cv, &bv) in crow.iter_mut().zip(brow) {
                 *cv = M::fma(aip, bv, *cv);
             }
         }
-        if tanh {
+        if g.tanh {
             crow.iter_mut().for_each(|v| *v = tanh_with::<M>(*v));
         }
     }
@@ -142,7 +140,7 @@ fn gemm_body<M: MulAdd>(
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::Init;
+    use super::{Init, Product};
     use crate::tanh::{tanh_with, Hw};
     use std::arch::x86_64::*;
 
@@ -151,64 +149,13 @@ mod avx512 {
     /// Columns per register tile (four 16-lane vectors).
     const NR: usize = 64;
 
-    /// Pointers and strides shared by every tile of one call.
-    #[derive(Clone, Copy)]
-    struct Args {
-        k: usize,
-        a: *const f32,
-        rsa: usize,
-        csa: usize,
-        b: *const f32,
-        ldb: usize,
-        c: *mut f32,
-        ldc: usize,
-        bias: *const f32,
-        mode: u8,
-        tanh: bool,
-    }
-
-    const ZERO: u8 = 0;
-    const BIAS: u8 = 1;
-    const ACC: u8 = 2;
-
     /// See [`super::gemm`]; the caller has checked the bounds.
     #[target_feature(enable = "avx512f,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn gemm(
-        m: usize,
-        k: usize,
-        n: usize,
-        a: &[f32],
-        rsa: usize,
-        csa: usize,
-        b: &[f32],
-        ldb: usize,
-        c: &mut [f32],
-        ldc: usize,
-        init: Init<'_>,
-        tanh: bool,
-    ) {
-        let (mode, bias) = match init {
-            Init::Zero => (ZERO, std::ptr::null()),
-            Init::Bias(bias) => (BIAS, bias.as_ptr()),
-            Init::Acc => (ACC, std::ptr::null()),
-        };
-        let args = Args {
-            k,
-            a: a.as_ptr(),
-            rsa,
-            csa,
-            b: b.as_ptr(),
-            ldb,
-            c: c.as_mut_ptr(),
-            ldc,
-            bias,
-            mode,
-            tanh,
-        };
+    pub(super) unsafe fn gemm(p: Product<'_>, c: &mut [f32]) {
+        let c = c.as_mut_ptr();
         let mut j0 = 0;
-        while j0 < n {
-            let w = (n - j0).min(NR);
+        while j0 < p.n {
+            let w = (p.n - j0).min(NR);
             let nv = w.div_ceil(16);
             let tail = w - (nv - 1) * 16;
             let mask: __mmask16 = if tail == 16 {
@@ -216,42 +163,38 @@ mod avx512 {
             } else {
                 (1u16 << tail) - 1
             };
-            let mut i0 = 0;
-            while i0 < m {
-                let mr = (m - i0).min(MR);
-                // SAFETY (for every arm): rows i0..i0+mr and columns
-                // j0..j0+w lie within the checked shape.
-                unsafe {
-                    match (mr, nv) {
-                        (6, 4) => tile::<6, 4>(args, i0, j0, mask),
-                        (6, 3) => tile::<6, 3>(args, i0, j0, mask),
-                        (6, 2) => tile::<6, 2>(args, i0, j0, mask),
-                        (6, _) => tile::<6, 1>(args, i0, j0, mask),
-                        (5, 4) => tile::<5, 4>(args, i0, j0, mask),
-                        (5, 3) => tile::<5, 3>(args, i0, j0, mask),
-                        (5, 2) => tile::<5, 2>(args, i0, j0, mask),
-                        (5, _) => tile::<5, 1>(args, i0, j0, mask),
-                        (4, 4) => tile::<4, 4>(args, i0, j0, mask),
-                        (4, 3) => tile::<4, 3>(args, i0, j0, mask),
-                        (4, 2) => tile::<4, 2>(args, i0, j0, mask),
-                        (4, _) => tile::<4, 1>(args, i0, j0, mask),
-                        (3, 4) => tile::<3, 4>(args, i0, j0, mask),
-                        (3, 3) => tile::<3, 3>(args, i0, j0, mask),
-                        (3, 2) => tile::<3, 2>(args, i0, j0, mask),
-                        (3, _) => tile::<3, 1>(args, i0, j0, mask),
-                        (2, 4) => tile::<2, 4>(args, i0, j0, mask),
-                        (2, 3) => tile::<2, 3>(args, i0, j0, mask),
-                        (2, 2) => tile::<2, 2>(args, i0, j0, mask),
-                        (2, _) => tile::<2, 1>(args, i0, j0, mask),
-                        (_, 4) => tile::<1, 4>(args, i0, j0, mask),
-                        (_, 3) => tile::<1, 3>(args, i0, j0, mask),
-                        (_, 2) => tile::<1, 2>(args, i0, j0, mask),
-                        (_, _) => tile::<1, 1>(args, i0, j0, mask),
-                    }
+            // SAFETY (every arm): columns j0..j0 + w lie within the checked shape.
+            unsafe {
+                match nv {
+                    4 => panel::<4>(&p, c, j0, mask),
+                    3 => panel::<3>(&p, c, j0, mask),
+                    2 => panel::<2>(&p, c, j0, mask),
+                    _ => panel::<1>(&p, c, j0, mask),
                 }
-                i0 += mr;
             }
             j0 += NR;
+        }
+    }
+
+    /// Every row tile of the column panel `j0..j0 + 16 NV` (the last vector
+    /// masked by `last`).
+    #[inline(always)]
+    unsafe fn panel<const NV: usize>(p: &Product<'_>, c: *mut f32, j0: usize, last: __mmask16) {
+        let mut i0 = 0;
+        while i0 < p.m {
+            let mr = (p.m - i0).min(MR);
+            // SAFETY (every arm): rows i0..i0 + mr lie within the checked shape.
+            unsafe {
+                match mr {
+                    6 => tile::<6, NV>(p, c, i0, j0, last),
+                    5 => tile::<5, NV>(p, c, i0, j0, last),
+                    4 => tile::<4, NV>(p, c, i0, j0, last),
+                    3 => tile::<3, NV>(p, c, i0, j0, last),
+                    2 => tile::<2, NV>(p, c, i0, j0, last),
+                    _ => tile::<1, NV>(p, c, i0, j0, last),
+                }
+            }
+            i0 += mr;
         }
     }
 
@@ -268,7 +211,8 @@ mod avx512 {
     /// One `R x (16 NV)` tile of `C` at rows `i0..`, columns `j0..`.
     #[inline(always)]
     unsafe fn tile<const R: usize, const NV: usize>(
-        g: Args,
+        g: &Product<'_>,
+        c: *mut f32,
         i0: usize,
         j0: usize,
         last: __mmask16,
@@ -277,29 +221,29 @@ mod avx512 {
         // masked lanes are neither read nor written.
         unsafe {
             let mut acc = [[_mm512_setzero_ps(); NV]; R];
-            match g.mode {
-                BIAS => {
+            match g.init {
+                Init::Bias(bias) => {
                     for v in 0..NV {
                         let m = lane_mask::<NV>(v, last);
-                        let bv = _mm512_maskz_loadu_ps(m, g.bias.add(j0 + 16 * v));
+                        let bv = _mm512_maskz_loadu_ps(m, bias.as_ptr().add(j0 + 16 * v));
                         for row in acc.iter_mut() {
                             row[v] = bv;
                         }
                     }
                 }
-                ACC => {
+                Init::Acc => {
                     for (r, row) in acc.iter_mut().enumerate() {
-                        let cp = g.c.add((i0 + r) * g.ldc + j0);
+                        let cp = c.add((i0 + r) * g.ldc + j0);
                         for (v, x) in row.iter_mut().enumerate() {
                             let m = lane_mask::<NV>(v, last);
                             *x = _mm512_maskz_loadu_ps(m, cp.add(16 * v));
                         }
                     }
                 }
-                _ => {}
+                Init::Zero => {}
             }
-            let mut ap = g.a.add(i0 * g.rsa);
-            let mut bp = g.b.add(j0);
+            let mut ap = g.a.as_ptr().add(i0 * g.rsa);
+            let mut bp = g.b.as_ptr().add(j0);
             for _ in 0..g.k {
                 let mut bv = [_mm512_setzero_ps(); NV];
                 for (v, x) in bv.iter_mut().enumerate() {
@@ -316,7 +260,7 @@ mod avx512 {
                 bp = bp.add(g.ldb);
             }
             for (r, row) in acc.iter().enumerate() {
-                let cp = g.c.add((i0 + r) * g.ldc + j0);
+                let cp = c.add((i0 + r) * g.ldc + j0);
                 for (v, &x) in row.iter().enumerate() {
                     _mm512_mask_storeu_ps(cp.add(16 * v), lane_mask::<NV>(v, last), x);
                 }
@@ -326,7 +270,7 @@ mod avx512 {
             if g.tanh {
                 let w = (NV - 1) * 16 + last.count_ones() as usize;
                 for r in 0..R {
-                    let cp = g.c.add((i0 + r) * g.ldc + j0);
+                    let cp = c.add((i0 + r) * g.ldc + j0);
                     let crow = std::slice::from_raw_parts_mut(cp, w);
                     crow.iter_mut().for_each(|x| *x = tanh_with::<Hw>(*x));
                 }
@@ -377,19 +321,28 @@ mod tests {
                     for tanh in [false, true] {
                         let mut c = c0.clone();
                         gemm(m, k, n, &a, rsa, csa, &b, ldb, &mut c, ldc, init, tanh);
+                        let prod = Product {
+                            m,
+                            k,
+                            n,
+                            a: &a,
+                            rsa,
+                            csa,
+                            b: &b,
+                            ldb,
+                            ldc,
+                            init,
+                            tanh,
+                        };
                         let mut soft = c0.clone();
-                        gemm_body::<Soft>(
-                            m, k, n, &a, rsa, csa, &b, ldb, &mut soft, ldc, init, tanh,
-                        );
+                        gemm_body::<Soft>(prod, &mut soft);
                         assert_eq!(bits(&c), bits(&soft), "{m}x{k}x{n} mode {mode}");
                         #[cfg(target_arch = "x86_64")]
                         if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
                             // The AVX2 path too, whatever this CPU dispatches to.
                             let mut c2 = c0.clone();
                             // SAFETY: AVX2 and FMA were just detected.
-                            unsafe {
-                                gemm_avx2(m, k, n, &a, rsa, csa, &b, ldb, &mut c2, ldc, init, tanh)
-                            };
+                            unsafe { gemm_avx2(prod, &mut c2) };
                             assert_eq!(bits(&c2), bits(&soft), "avx2 {m}x{k}x{n} mode {mode}");
                         }
                         for i in 0..m {
