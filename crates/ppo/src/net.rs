@@ -115,6 +115,27 @@ impl CriticRows {
     }
 }
 
+/// `mlp`'s outputs `[rows * n_out]` for `obs` `[rows * n_in]`, in fixed
+/// chunks of [`INFER_CHUNK`] rows over the rayon pool (one workspace each),
+/// so the bits do not depend on the thread count.
+fn forward_chunks(
+    mlp: &Mlp,
+    ws: &mut [Workspace],
+    obs: &[f32],
+    rows: usize,
+    out: &mut [f32],
+) -> Result<(), NnError> {
+    let (od, n) = (mlp.n_in(), mlp.n_out());
+    let (obs, out) = (&obs[..rows * od], &mut out[..rows * n]);
+    if rows <= INFER_CHUNK {
+        return mlp.forward(obs, rows, out, &mut ws[0]);
+    }
+    obs.par_chunks(INFER_CHUNK * od)
+        .zip(out.par_chunks_mut(INFER_CHUNK * n))
+        .zip(ws.par_iter_mut())
+        .try_for_each(|((x, o), w)| mlp.forward(x, x.len() / od, o, w))
+}
+
 /// `dst = [src row idx[0], src row idx[1], ...]` for rows of `width`.
 fn gather_rows(dst: &mut Vec<f32>, src: &[f32], idx: &[usize], width: usize) {
     dst.clear();
@@ -213,22 +234,18 @@ impl Net {
         2.0 * (self.actor.num_params() + self.critic.num_params()) as f64
     }
 
-    /// Policy means `[rows * act_dim]` and values `[rows]` for `obs`
-    /// `[rows * obs_dim]`, in fixed chunks of rows over the rayon pool.
-    pub fn infer(
+    /// Policy means `[rows * act_dim]` for `obs` `[rows * obs_dim]` (actor
+    /// only; the deterministic policy), in fixed chunks of rows over the
+    /// rayon pool.
+    pub fn policy_mean(
         &self,
         ws: &mut NetWorkspaces,
         obs: &[f32],
         rows: usize,
         mean: &mut [f32],
-        values: &mut [f32],
     ) -> Result<(), NnError> {
-        let (a_ws, c_ws) = ws.split_infer(self, rows);
-        let (a, c) = rayon::join(
-            || self.actor_forward(a_ws, obs, rows, mean),
-            || self.critic_forward(c_ws, obs, rows, values),
-        );
-        a.and(c)
+        let (a_ws, _) = ws.split_infer(self, rows);
+        forward_chunks(&self.actor, a_ws, obs, rows, mean)
     }
 
     /// Values `[rows]` of `obs` (critic only).
@@ -241,27 +258,6 @@ impl Net {
     ) -> Result<(), NnError> {
         let (_, c_ws) = ws.split_infer(self, rows);
         self.critic_forward(c_ws, obs, rows, values)
-    }
-
-    /// Policy means `[rows * act_dim]` of `obs`, in fixed chunks over the
-    /// rayon pool, with the actor workspaces of [`NetWorkspaces::split_infer`].
-    fn actor_forward(
-        &self,
-        ws: &mut [Workspace],
-        obs: &[f32],
-        rows: usize,
-        mean: &mut [f32],
-    ) -> Result<(), NnError> {
-        let (od, ad) = (self.actor.n_in(), self.act_dim());
-        let actor = &self.actor;
-        let (obs, mean) = (&obs[..rows * od], &mut mean[..rows * ad]);
-        if rows <= INFER_CHUNK {
-            return actor.forward(obs, rows, mean, &mut ws[0]);
-        }
-        obs.par_chunks(INFER_CHUNK * od)
-            .zip(mean.par_chunks_mut(INFER_CHUNK * ad))
-            .zip(ws.par_iter_mut())
-            .try_for_each(|((x, out), w)| actor.forward(x, x.len() / od, out, w))
     }
 
     /// The actor's half of a rollout step, in fixed chunks of
@@ -326,16 +322,7 @@ impl Net {
         rows: usize,
         values: &mut [f32],
     ) -> Result<(), NnError> {
-        let od = self.critic.n_in();
-        let critic = &self.critic;
-        let (obs, values) = (&obs[..rows * od], &mut values[..rows]);
-        if rows <= INFER_CHUNK {
-            return critic.forward(obs, rows, values, &mut ws[0]);
-        }
-        obs.par_chunks(INFER_CHUNK * od)
-            .zip(values.par_chunks_mut(INFER_CHUNK))
-            .zip(ws.par_iter_mut())
-            .try_for_each(|((x, out), w)| critic.forward(x, x.len() / od, out, w))
+        forward_chunks(&self.critic, ws, obs, rows, values)
     }
 
     /// One minibatch step: forward, loss, backward for actor (one core) and

@@ -454,7 +454,6 @@ pub(crate) fn evaluate_policy(
     env.reset(root.fold_in(stream::EVAL));
     let ad = env.act_dim();
     let mut mean = vec![0.0f32; n * ad];
-    let mut values = vec![0.0f32; n];
     let mut alive = vec![true; n];
     let mut ret = vec![0.0f64; n];
     let mut obs = vec![0.0f32; n * env.obs_dim()];
@@ -462,7 +461,7 @@ pub(crate) fn evaluate_policy(
     on_frame(&*env, &terminated);
     for _ in 0..cfg.eval_steps {
         obs.copy_from_slice(env.obs());
-        net.infer(ws, &obs, n, &mut mean, &mut values)?;
+        net.policy_mean(ws, &obs, n, &mut mean)?;
         let step = env.step(&mean);
         terminated.copy_from_slice(step.terminated);
         for i in 0..n {
