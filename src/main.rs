@@ -38,6 +38,8 @@ enum Command {
     Sweep(cli::sweep::Args),
     /// Fixed-budget tradeoff: more envs = more data/s but fewer gradient updates.
     Tradeoff(cli::tradeoff::Args),
+    /// The seeded band: one training run per seed, median and quartiles of the eval return.
+    Seeds(cli::seeds::Args),
     /// Measure the default training run end to end and update wallclock.csv.
     Wallclock(cli::wallclock::Args),
     /// Turn a recorded run into a self-contained HTML replay page.
@@ -80,6 +82,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Train(a)) => cli::bench_train::run(a),
         Command::Sweep(a) => cli::sweep::run(a),
         Command::Tradeoff(a) => cli::tradeoff::run(a),
+        Command::Seeds(a) => cli::seeds::run(a),
         Command::Wallclock(a) => cli::wallclock::run(a),
         Command::Replay(a) => cli::replay::run(a),
     };

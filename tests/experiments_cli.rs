@@ -1,6 +1,6 @@
-//! `horde sweep`, `horde tradeoff` and `horde wallclock` end to end: the
-//! table / JSON / SVG formats on small runs, up-front rejection of impossible
-//! combinations, the wall-clock table update, and the two predict-then-run
+//! `horde sweep`, `horde tradeoff`, `horde seeds` and `horde wallclock` end
+//! to end: the table / JSON / SVG formats on small runs, up-front rejection
+//! of impossible combinations, `horde seeds` rows equal to `horde train` runs, the wall-clock table update, and the two predict-then-run
 //! checks of the course on real runs (those two train real policies and are
 //! only run in release builds, as `cargo test --release` does).
 
@@ -587,5 +587,129 @@ fn predict_then_run_64_envs_learn_more_than_256_at_300k() {
         get(64, "eval_return") > get(256, "eval_return"),
         "64 envs should beat 256 at 300k steps: {r}"
     );
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn seeds_runs_each_seed_as_train_does_and_summarises_the_band() {
+    let _serial = serial();
+    let d = temp_dir("seeds");
+    let (json, svg, cmp) = (d.join("s.json"), d.join("s.svg"), d.join("cmp.json"));
+    let small = [
+        "--num-envs",
+        "8",
+        "--num-steps",
+        "16",
+        "--total-steps",
+        "512",
+        "--eval-envs",
+        "4",
+        "--eval-steps",
+        "30",
+    ];
+    // Another band to compare with: two seeds, eval returns only.
+    std::fs::write(
+        &cmp,
+        r#"{"format":"horde-seeds","label":"other",
+            "rows":[{"seed":0,"eval_return":20.0},{"seed":1,"eval_return":25.0}]}"#,
+    )
+    .unwrap();
+    let mut a = vec!["seeds", "--seeds", "3-7,11", "--quiet", "--threads", "1"];
+    a.extend(small);
+    let curves = d.join("c.svg");
+    a.extend(["--json", s(&json), "--plot", s(&svg), "--compare", s(&cmp)]);
+    a.extend(["--curve-plot", s(&curves)]);
+    let out = ok(&horde(&a));
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "    seed   eval return    train return", "{out}");
+    let r = read_json(&json);
+    assert_eq!(r["format"], "horde-seeds");
+    let rows = r["rows"].as_array().unwrap();
+    let seeds: Vec<u64> = rows.iter().map(|r| r["seed"].as_u64().unwrap()).collect();
+    assert_eq!(seeds, vec![3, 4, 5, 6, 7, 11]);
+    // Each row is the run `horde train --seed S` gives with the same config.
+    for seed in [4u64, 11] {
+        let t = d.join(format!("train{seed}.json"));
+        let seed_s = seed.to_string();
+        let mut a = vec!["train", "--seed", &seed_s, "--json", s(&t)];
+        a.extend(small);
+        ok(&horde(&a));
+        let t = read_json(&t);
+        let row = rows.iter().find(|r| r["seed"] == seed).unwrap();
+        assert_eq!(row["eval_return"], t["eval_return"], "seed {seed}");
+        assert_eq!(row["final_params_sha256"], t["final_params_sha256"]);
+        let curve: Vec<serde_json::Value> = t["iterations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|i| i["charts/episode_return"].clone())
+            .collect();
+        assert_eq!(curve.len(), 4, "512 steps of 8 x 16");
+        assert_eq!(row["episode_return"].as_array().unwrap(), &curve);
+    }
+    assert_ne!(
+        rows[0]["final_params_sha256"],
+        rows[1]["final_params_sha256"]
+    );
+    // The summary is that of the rows; one complete group of five (3-7).
+    let mut evals: Vec<f64> = rows
+        .iter()
+        .map(|r| r["eval_return"].as_f64().unwrap())
+        .collect();
+    let group: Vec<f64> = evals[..5].to_vec();
+    evals.sort_by(f64::total_cmp);
+    let summary = &r["summary"];
+    assert_eq!(summary["seeds"], 6);
+    assert_eq!(
+        summary["median"].as_f64().unwrap(),
+        (evals[2] + evals[3]) / 2.0
+    );
+    assert_eq!(summary["min"].as_f64().unwrap(), evals[0]);
+    assert_eq!(summary["max"].as_f64().unwrap(), evals[5]);
+    let groups = summary["group_medians"].as_array().unwrap();
+    assert_eq!(groups.len(), 1);
+    let mut g = group.clone();
+    g.sort_by(f64::total_cmp);
+    assert_eq!(groups[0]["median"].as_f64().unwrap(), g[2]);
+    assert!(
+        out.contains(&format!("median {:.1}", (evals[2] + evals[3]) / 2.0)),
+        "{out}"
+    );
+    assert!(out.contains("other: median 22.5"), "{out}");
+    let svg = std::fs::read_to_string(&svg).unwrap();
+    check_series(&svg, &["band-0", "band-1"], 4);
+    assert!(svg.contains("other (2 seeds)"));
+    // 512 steps of 8 x 16 = 4 iterations; the compared band has no curves.
+    let curves = std::fs::read_to_string(&curves).unwrap();
+    xml_elements(&curves);
+    for id in ["median-0", "q1-0", "q3-0"] {
+        assert!(curves.contains(&format!("data-series=\"{id}\"")), "{id}");
+    }
+
+    // Bad input is rejected before any training, naming what is wrong.
+    let none = d.join("never.json");
+    for (bad, what) in [
+        (vec!["seeds", "--seeds", "5-2"], "range end below its start"),
+        (
+            vec!["seeds", "--seeds", "1,2,1"],
+            "seed 1 appears more than once",
+        ),
+        (vec!["seeds", "--seeds", "0", "--num-envs", "0"], "num_envs"),
+        (vec!["seeds", "--seeds", "0", "--task", "nope"], "nope"),
+        (
+            vec!["seeds", "--seeds", "0", "--compare", "/nonexistent/x.json"],
+            "x.json",
+        ),
+    ] {
+        let mut a = bad.clone();
+        a.extend(["--json", s(&none)]);
+        let err = failed(&horde(&a));
+        assert!(err.contains(what), "{bad:?}: {err}");
+        assert!(
+            !err.contains("eval return"),
+            "trained before failing: {err}"
+        );
+    }
+    assert!(!none.exists());
     std::fs::remove_dir_all(&d).ok();
 }

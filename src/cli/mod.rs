@@ -9,6 +9,7 @@ pub mod eval;
 pub mod model;
 pub mod record;
 pub mod replay;
+pub mod seeds;
 pub mod sweep;
 pub mod tradeoff;
 pub mod train;

@@ -1,14 +1,15 @@
 //! The experiments users run, measured on real PPO iterations: the
-//! throughput sweep over num_envs ([`time_iterations`]) and the fixed-budget
-//! tradeoff ([`train_at`]), plus the pieces the commands share: up-front
-//! validation of every num_envs before any work starts ([`plan_sweep`],
-//! [`plan_tradeoff`]) and the description of the local machine
-//! ([`local_device`]).
+//! throughput sweep over num_envs ([`time_iterations`]), the fixed-budget
+//! tradeoff ([`train_at`]) and the seeded band ([`train_seed`]), plus the
+//! pieces the commands share: up-front validation of every num_envs before
+//! any work starts ([`plan_sweep`], [`plan_tradeoff`]) and the description of
+//! the local machine ([`local_device`]).
 //!
 //! The measurements are turned into the reports of
 //! [`crate::sweep_analysis`] with [`SweepMeasurement::row`] and
 //! [`TradeoffRun::row`].
 
+use crate::seed_band::{SeedRow, SeedTiming};
 use crate::sweep_analysis::{fmt_thousands, SweepRow, TradeoffRow};
 use horde_ppo::{ConfigError, PpoConfig, TrainError, Trainer};
 use serde::{Deserialize, Serialize};
@@ -40,6 +41,14 @@ pub enum ExperimentError {
     Train {
         /// The num_envs being run.
         num_envs: usize,
+        /// The trainer's error.
+        cause: Box<TrainError>,
+    },
+    /// Training failed for one seed.
+    #[error("seed {seed}: {cause}")]
+    Seed {
+        /// The seed being run.
+        seed: u64,
         /// The trainer's error.
         cause: Box<TrainError>,
     },
@@ -362,6 +371,40 @@ pub fn train_at(base: &PpoConfig, num_envs: usize) -> Result<TradeoffRun, Experi
         eval_return: eval.mean_return,
         train_s,
         wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Trains `base` with `seed` and runs the deterministic evaluation: the same
+/// run, bit for bit, as `horde train --seed SEED` with that config. Runs on
+/// the current rayon pool.
+pub fn train_seed(base: &PpoConfig, seed: u64) -> Result<SeedRow, ExperimentError> {
+    let cfg = PpoConfig {
+        seed,
+        ..base.clone()
+    };
+    let fail = |cause| ExperimentError::Seed {
+        seed,
+        cause: Box::new(cause),
+    };
+    let start = Instant::now();
+    let mut trainer = Trainer::new(cfg).map_err(fail)?;
+    let mut train_s = 0.0;
+    while !trainer.finished() {
+        let t = Instant::now();
+        trainer.iterate(&mut |_, _| {}).map_err(fail)?;
+        train_s += t.elapsed().as_secs_f64();
+    }
+    let eval = trainer.evaluate(&mut |_, _| {}).map_err(fail)?;
+    Ok(SeedRow {
+        seed,
+        eval_return: eval.mean_return,
+        final_params_sha256: trainer.net.params_sha256(),
+        episode_return: trainer.records.iter().map(|r| r.episode_return).collect(),
+        timing: SeedTiming {
+            train_s,
+            wall_s: start.elapsed().as_secs_f64(),
+            env_steps_per_sec: trainer.env_steps as f64 / train_s,
+        },
     })
 }
 

@@ -5,12 +5,15 @@
 //! * [`sweep_analysis`]: peak / plateau / cliff of a throughput sweep, and the
 //!   `horde sweep` / `horde tradeoff` tables and JSON reports.
 //! * [`svg`]: dependency-free SVG charts (throughput, tradeoff, learning curve).
+//! * [`seed_band`]: the seeded band of `horde seeds` (per-seed eval returns,
+//!   median, quartiles, five-seed group medians), its table, JSON and chart.
 //! * [`wallclock`]: `wallclock.csv` (read, upsert by tier, atomic write,
 //!   Markdown rendering).
 //! * [`replay`]: the self-contained HTML replay page.
-//! * [`experiments`]: the measurements behind `horde sweep` and
-//!   `horde tradeoff` (whole PPO iterations timed, fixed-budget training runs),
-//!   their up-front validation, and the local device description.
+//! * [`experiments`]: the measurements behind `horde sweep`, `horde tradeoff`
+//!   and `horde seeds` (whole PPO iterations timed, training runs at a fixed
+//!   budget or per seed), their up-front validation, and the local device
+//!   description.
 //!
 //! Everything but [`experiments`] is pure data in, text out; [`experiments`]
 //! drives the trainer of `horde-ppo`.
@@ -19,6 +22,7 @@ mod codec;
 pub mod experiments;
 pub mod recording;
 pub mod replay;
+pub mod seed_band;
 pub mod svg;
 pub mod sweep_analysis;
 pub mod wallclock;

@@ -55,7 +55,7 @@ pub enum YAxis {
 pub struct Series {
     /// Machine-readable id (`data-series`).
     pub id: String,
-    /// Legend label.
+    /// Legend label (empty: no legend entry).
     pub label: String,
     /// Points; a non-finite y breaks the line there and is not drawn.
     pub points: Vec<(f64, f64)>,
@@ -284,10 +284,10 @@ impl Chart {
                 esc(sub)
             );
         }
-        // Legend (top right, one row).
+        // Legend (top right, one row); a series with an empty label has none.
         let mut lx = w - right;
         let ly = top - 14.0;
-        for s in self.series.iter().rev() {
+        for s in self.series.iter().rev().filter(|s| !s.label.is_empty()) {
             let tw = text_width(&s.label, 12.0);
             lx -= tw + 30.0;
             let _ = write!(

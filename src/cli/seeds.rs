@@ -1,0 +1,156 @@
+//! `horde seeds`: the same training run once per seed, and the band of eval
+//! returns it gives (RL is judged on the seeded band, not one run).
+
+use anyhow::{Context, Result};
+use horde_lab::experiments;
+use horde_lab::seed_band::{parse_seeds, SeedReport};
+use std::io::Write as _;
+use std::path::PathBuf;
+
+/// Arguments of `horde seeds`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Seeds to train: comma-separated seeds or inclusive ranges (0-19, 0,3,7, 0-4,10-14).
+    #[arg(long, default_value = "0-9")]
+    pub seeds: String,
+    /// Task to train.
+    #[arg(long, default_value = "cartpole")]
+    pub task: String,
+    /// Parallel envs [default: 64, or the --config file's].
+    #[arg(long)]
+    pub num_envs: Option<usize>,
+    /// Rollout length per iteration [default: 128, or the --config file's].
+    #[arg(long)]
+    pub num_steps: Option<usize>,
+    /// Env-step budget of every run [default: 300000, or the --config file's].
+    #[arg(long)]
+    pub total_steps: Option<usize>,
+    /// Envs of the deterministic evaluation [default: 64].
+    #[arg(long)]
+    pub eval_envs: Option<usize>,
+    /// Control steps of the deterministic evaluation [default: 500].
+    #[arg(long)]
+    pub eval_steps: Option<usize>,
+    /// TOML file with PPO hyperparameters (as for `horde train --config`);
+    /// the flags above override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Worker threads (results do not depend on it) [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Another band to show next to this one (a `horde seeds --json`
+    /// report, e.g. the JAX/MJX reference's in docs/seeds_reference.json).
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+    /// Write the report (summary and per-seed rows) as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw eval return against the seeds' rank as an SVG file.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Draw the median and quartiles over seeds of the training episode
+    /// return per iteration as an SVG file (with --compare's, if given).
+    #[arg(long)]
+    pub curve_plot: Option<PathBuf>,
+    /// Print only the table (no progress on stderr).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    // Everything is checked before the first run: the seed list, the config,
+    // the comparison file.
+    let seeds = parse_seeds(&args.seeds).context("--seeds")?;
+    let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
+    if let Some(n) = args.num_envs {
+        base.num_envs = n;
+    }
+    if let Some(b) = args.total_steps {
+        base.total_steps = b;
+    }
+    if let Some(e) = args.eval_envs {
+        base.eval_envs = e;
+    }
+    if let Some(e) = args.eval_steps {
+        base.eval_steps = e;
+    }
+    base.validate()?;
+    let compare = match &args.compare {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Some(
+                SeedReport::from_json(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+            )
+        }
+        None => None,
+    };
+    let solve = horde_env::make(
+        &base.task,
+        &horde_env::EnvConfig {
+            num_envs: 1,
+            precision: horde_env::Precision::F64,
+        },
+    )?
+    .solve_threshold();
+    let pool = super::thread_pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    let start = std::time::Instant::now();
+    let rows = pool.install(|| {
+        let mut out = Vec::with_capacity(seeds.len());
+        for (k, &seed) in seeds.iter().enumerate() {
+            let r = experiments::train_seed(&base, seed)?;
+            if !args.quiet {
+                eprintln!(
+                    "seed {seed:>6} ({:>3}/{}): eval return {:6.1}  {:.2} s",
+                    k + 1,
+                    seeds.len(),
+                    r.eval_return,
+                    r.timing.wall_s
+                );
+                let _ = std::io::stderr().flush();
+            }
+            out.push(r);
+        }
+        anyhow::Ok(out)
+    })?;
+    let device = experiments::local_device();
+    let meta = serde_json::json!({
+        "horde_version": env!("CARGO_PKG_VERSION"),
+        "device": device,
+        "threads": threads,
+        "measured_at": horde_lab::wallclock::utc_now_rfc3339(),
+        "wall_s": start.elapsed().as_secs_f64(),
+        "what": "one training run per seed with the same config; eval return = mean return \
+                 of the deterministic evaluation (each row is the run `horde train --seed S` gives)",
+        "config": base,
+        "config_note": "seed is set per run",
+    });
+    let label = format!("horde {}", env!("CARGO_PKG_VERSION"));
+    let report = SeedReport::new(&label, &base.task, solve, meta, rows)?;
+    print!("{}", report.table());
+    if let Some(c) = &compare {
+        println!("{}: {}", c.label, c.summary.line());
+    }
+    println!(
+        "({} on {device}, {threads} threads, {} envs, {} env steps per run)",
+        base.task, base.num_envs, base.total_steps
+    );
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&report)? + "\n";
+        horde_lab::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        let svg = report.svg(compare.as_ref())?;
+        horde_lab::write_atomic(path, svg.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.curve_plot {
+        let svg = report.curve_svg(compare.as_ref())?;
+        horde_lab::write_atomic(path, svg.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
