@@ -278,8 +278,9 @@ impl SeedReport {
             "seed", "eval return", "train return"
         );
         for r in &self.rows {
-            let last = r.episode_return.iter().rev().flatten().next();
-            let train = last.map_or("-".to_string(), |v| format!("{v:.1}"));
+            // Mean return of the episodes that ended in the last iteration.
+            let last = r.episode_return.last().copied().flatten();
+            let train = last.map_or("-".to_string(), |v: f64| format!("{v:.1}"));
             let _ = writeln!(s, "{:>8}{:>14.1}{:>16}", r.seed, r.eval_return, train);
         }
         let _ = writeln!(s, "{}: {}", self.label, self.summary.line());
