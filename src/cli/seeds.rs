@@ -25,12 +25,8 @@ pub struct Args {
     /// Env-step budget of every run [default: 300000, or the --config file's].
     #[arg(long)]
     pub total_steps: Option<usize>,
-    /// Envs of the deterministic evaluation [default: 64].
-    #[arg(long)]
-    pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation [default: 500].
-    #[arg(long)]
-    pub eval_steps: Option<usize>,
+    #[command(flatten)]
+    pub eval: super::EvalArgs,
     /// TOML file with PPO hyperparameters (as for `horde train --config`);
     /// the flags above override it.
     #[arg(long)]
@@ -68,12 +64,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(b) = args.total_steps {
         base.total_steps = b;
     }
-    if let Some(e) = args.eval_envs {
-        base.eval_envs = e;
-    }
-    if let Some(e) = args.eval_steps {
-        base.eval_steps = e;
-    }
+    args.eval.apply(&mut base);
     base.validate()?;
     let compare = match &args.compare {
         Some(p) => {
@@ -86,14 +77,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         None => None,
     };
-    let solve = horde_env::make(
-        &base.task,
-        &horde_env::EnvConfig {
-            num_envs: 1,
-            precision: horde_env::Precision::F64,
-        },
-    )?
-    .solve_threshold();
+    let solve = horde_env::make(&base.task, &horde_env::EnvConfig::new(1))?.solve_threshold();
     let pool = super::thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
     let start = std::time::Instant::now();

@@ -27,12 +27,8 @@ pub struct Args {
     /// Rollout length per iteration [default: 128, or the --config file's].
     #[arg(long)]
     pub num_steps: Option<usize>,
-    /// Envs of the deterministic evaluation [default: 64].
-    #[arg(long)]
-    pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation [default: 500].
-    #[arg(long)]
-    pub eval_steps: Option<usize>,
+    #[command(flatten)]
+    pub eval: super::EvalArgs,
     /// TOML file with PPO hyperparameters (as for `horde train --config`);
     /// the flags above override it.
     #[arg(long)]
@@ -55,12 +51,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
     base.total_steps = args.total_steps;
     base.seed = args.seed;
-    if let Some(e) = args.eval_envs {
-        base.eval_envs = e;
-    }
-    if let Some(e) = args.eval_steps {
-        base.eval_steps = e;
-    }
+    args.eval.apply(&mut base);
     // Every run is validated before any is trained: a budget smaller than one
     // iteration at some num_envs is rejected here, naming that num_envs.
     experiments::plan_tradeoff(&base, &args.num_envs)?;

@@ -11,7 +11,7 @@
 
 use crate::seed_band::{SeedRow, SeedTiming};
 use crate::sweep_analysis::{fmt_thousands, SweepRow, TradeoffRow};
-use horde_ppo::{ConfigError, PpoConfig, TrainError, Trainer};
+use horde_ppo::{ConfigError, EvalResult, PpoConfig, TrainError, Trainer};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -348,27 +348,53 @@ pub fn time_iterations(
 /// runs the deterministic evaluation. Runs on the current rayon pool.
 pub fn train_at(base: &PpoConfig, num_envs: usize) -> Result<TradeoffRun, ExperimentError> {
     let cfg = tradeoff_config(base, num_envs)?;
-    let fail = |cause| ExperimentError::Train {
+    let run = train_and_evaluate(cfg.clone()).map_err(|cause| ExperimentError::Train {
         num_envs,
         cause: Box::new(cause),
-    };
+    })?;
+    let iterations = run.trainer.iteration;
+    Ok(TradeoffRun {
+        num_envs,
+        env_steps: run.trainer.env_steps,
+        env_steps_per_sec: run.env_steps_per_sec(),
+        iterations,
+        gradient_updates: iterations * cfg.update_epochs * cfg.num_minibatches,
+        eval_return: run.eval.mean_return,
+        train_s: run.train_s,
+        wall_s: run.wall_s,
+    })
+}
+
+/// A finished training run and its deterministic evaluation.
+struct FullRun {
+    trainer: Trainer,
+    eval: EvalResult,
+    /// Seconds in training iterations.
+    train_s: f64,
+    /// Seconds of the whole run (set-up, training, evaluation).
+    wall_s: f64,
+}
+
+impl FullRun {
+    fn env_steps_per_sec(&self) -> f64 {
+        self.trainer.env_steps as f64 / self.train_s
+    }
+}
+
+/// Trains `cfg` to its budget, timing the iterations, then evaluates.
+fn train_and_evaluate(cfg: PpoConfig) -> Result<FullRun, TrainError> {
     let start = Instant::now();
-    let mut trainer = Trainer::new(cfg.clone()).map_err(fail)?;
+    let mut trainer = Trainer::new(cfg)?;
     let mut train_s = 0.0;
     while !trainer.finished() {
         let t = Instant::now();
-        trainer.iterate(&mut |_, _| {}).map_err(fail)?;
+        trainer.iterate(&mut |_, _| {})?;
         train_s += t.elapsed().as_secs_f64();
     }
-    let eval = trainer.evaluate(&mut |_, _| {}).map_err(fail)?;
-    let iterations = trainer.iteration;
-    Ok(TradeoffRun {
-        num_envs,
-        env_steps: trainer.env_steps,
-        env_steps_per_sec: trainer.env_steps as f64 / train_s,
-        iterations,
-        gradient_updates: iterations * cfg.update_epochs * cfg.num_minibatches,
-        eval_return: eval.mean_return,
+    let eval = trainer.evaluate(&mut |_, _| {})?;
+    Ok(FullRun {
+        trainer,
+        eval,
         train_s,
         wall_s: start.elapsed().as_secs_f64(),
     })
@@ -382,28 +408,24 @@ pub fn train_seed(base: &PpoConfig, seed: u64) -> Result<SeedRow, ExperimentErro
         seed,
         ..base.clone()
     };
-    let fail = |cause| ExperimentError::Seed {
+    let run = train_and_evaluate(cfg).map_err(|cause| ExperimentError::Seed {
         seed,
         cause: Box::new(cause),
-    };
-    let start = Instant::now();
-    let mut trainer = Trainer::new(cfg).map_err(fail)?;
-    let mut train_s = 0.0;
-    while !trainer.finished() {
-        let t = Instant::now();
-        trainer.iterate(&mut |_, _| {}).map_err(fail)?;
-        train_s += t.elapsed().as_secs_f64();
-    }
-    let eval = trainer.evaluate(&mut |_, _| {}).map_err(fail)?;
+    })?;
     Ok(SeedRow {
         seed,
-        eval_return: eval.mean_return,
-        final_params_sha256: trainer.net.params_sha256(),
-        episode_return: trainer.records.iter().map(|r| r.episode_return).collect(),
+        eval_return: run.eval.mean_return,
+        final_params_sha256: run.trainer.net.params_sha256(),
+        episode_return: run
+            .trainer
+            .records
+            .iter()
+            .map(|r| r.episode_return)
+            .collect(),
         timing: SeedTiming {
-            train_s,
-            wall_s: start.elapsed().as_secs_f64(),
-            env_steps_per_sec: trainer.env_steps as f64 / train_s,
+            train_s: run.train_s,
+            wall_s: run.wall_s,
+            env_steps_per_sec: run.env_steps_per_sec(),
         },
     })
 }

@@ -45,8 +45,8 @@ pub enum BandError {
 }
 
 /// Parses a seed list: comma-separated seeds or inclusive ranges `a-b`
-/// (`0-19`, `0,3,7`, `0-4,10-14`). Rejects empty lists, reversed ranges
-/// and duplicates.
+/// (`0-19`, `0,3,7`, `0-4,10-14`). Rejects empty entries (so an empty
+/// list), reversed ranges and duplicates.
 pub fn parse_seeds(text: &str) -> Result<Vec<u64>, BandError> {
     let mut out = Vec::new();
     for entry in text.split(',').map(str::trim) {
@@ -80,9 +80,6 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>, BandError> {
     sorted.sort_unstable();
     if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
         return Err(BandError::Duplicate(w[0]));
-    }
-    if out.is_empty() {
-        return Err(BandError::Empty);
     }
     Ok(out)
 }
@@ -291,7 +288,7 @@ impl SeedReport {
                 .iter()
                 .map(|g| format!("{:.1}", g.median))
                 .collect();
-            let lo = g.len();
+            let count = g.len();
             let (min, max) = self
                 .summary
                 .group_medians
@@ -301,7 +298,7 @@ impl SeedReport {
                 });
             let _ = writeln!(
                 s,
-                "medians of the {lo} groups of {GROUP} consecutive seeds: {} (spread {:.1}-{:.1})",
+                "medians of the {count} groups of {GROUP} consecutive seeds: {} (spread {:.1}-{:.1})",
                 g.join(" "),
                 min,
                 max
@@ -468,6 +465,14 @@ fn check_rows(rows: &[SeedRow]) -> Result<(), BandError> {
 mod tests {
     use super::*;
 
+    fn report(
+        label: &str,
+        solve: Option<f64>,
+        rows: Vec<SeedRow>,
+    ) -> Result<SeedReport, BandError> {
+        SeedReport::new(label, "cartpole", solve, serde_json::Value::Null, rows)
+    }
+
     fn row(seed: u64, eval_return: f64) -> SeedRow {
         SeedRow {
             seed,
@@ -526,26 +531,13 @@ mod tests {
 
     #[test]
     fn report_validates_rows_and_round_trips() {
-        assert_eq!(
-            SeedReport::new("x", "cartpole", None, serde_json::Value::Null, vec![]),
-            Err(BandError::Empty)
-        );
+        assert_eq!(report("x", None, vec![]), Err(BandError::Empty));
         let dup = vec![row(1, 10.0), row(1, 20.0)];
-        assert_eq!(
-            SeedReport::new("x", "cartpole", None, serde_json::Value::Null, dup),
-            Err(BandError::Duplicate(1))
-        );
+        assert_eq!(report("x", None, dup), Err(BandError::Duplicate(1)));
         let nan = vec![row(1, f64::NAN)];
-        assert!(SeedReport::new("x", "cartpole", None, serde_json::Value::Null, nan).is_err());
+        assert!(report("x", None, nan).is_err());
         let rows: Vec<SeedRow> = (0..10).map(|s| row(s, 100.0 + s as f64 * 10.0)).collect();
-        let r = SeedReport::new(
-            "horde",
-            "cartpole",
-            Some(350.0),
-            serde_json::Value::Null,
-            rows,
-        )
-        .unwrap();
+        let r = report("horde", Some(350.0), rows).unwrap();
         let text = serde_json::to_string(&r).unwrap();
         assert_eq!(SeedReport::from_json(&text).unwrap(), r);
         let table = r.table();
@@ -572,17 +564,9 @@ mod tests {
     #[test]
     fn chart_draws_both_bands() {
         let rows: Vec<SeedRow> = (0..10).map(|s| row(s, 100.0 + s as f64 * 10.0)).collect();
-        let a = SeedReport::new(
-            "horde",
-            "cartpole",
-            Some(350.0),
-            serde_json::Value::Null,
-            rows,
-        )
-        .unwrap();
+        let a = report("horde", Some(350.0), rows).unwrap();
         let rows: Vec<SeedRow> = (0..4).map(|s| row(s, 300.0 + s as f64)).collect();
-        let b =
-            SeedReport::new("reference", "cartpole", None, serde_json::Value::Null, rows).unwrap();
+        let b = report("reference", None, rows).unwrap();
         let svg = a.svg(Some(&b)).unwrap();
         assert!(svg.contains("data-series=\"band-0\"") && svg.contains("data-series=\"band-1\""));
         assert!(
