@@ -13,10 +13,16 @@
 //!   counter reached the limit and the task did not terminate.
 //!
 //! # Random keys
-//! `reset(key)` stores `env_key[i] = key.fold_in(i)` for every env `i`; the
-//! `e`-th episode of env `i` (counting from 0 after `reset`) draws its initial
-//! state from [`episode_key`]`(env_key[i], e) = env_key[i].fold_in(e)`.
-//! Streams therefore depend only on (seed, env index, episode index[, step]),
+//! `reset(key)` stores `env_key[i] = key.fold_in(i)` for every env `i` (the
+//! `i`-th key of `jax.random.split(key, num_envs)`, so the first states are
+//! those of JAX's `reset_batch(split(key, num_envs))`) and starts env `i`'s
+//! first episode from `env_key[i]` itself. By default the `e`-th episode
+//! (`e >= 1`, counting from 0 after `reset`) draws its initial state from
+//! [`episode_key`]`(env_key[i], e) = env_key[i].fold_in(e)`; a step given a
+//! reset key `k` (`BatchEnv::try_step_with_reset_key`) instead starts env
+//! `i`'s next episode from `k.fold_in(i)`, the Brax/JAX autoreset pattern
+//! `reset_batch(split(k, num_envs))` with a fresh `k` every step.
+//! Streams therefore depend only on (seed, env index, episode index or step),
 //! never on the thread count, the chunking or the SIMD width.
 
 use horde_rng::Key;
@@ -27,10 +33,15 @@ pub fn env_key(root: Key, env: usize) -> Key {
     root.fold_in(env as u64)
 }
 
-/// The key of the `episode`-th episode of an env whose stream is `env_key`.
+/// The key of the `episode`-th episode of an env whose stream is `env_key`:
+/// the env key itself for the first episode, `env_key.fold_in(episode)` after.
 #[inline]
 pub fn episode_key(env_key: Key, episode: u64) -> Key {
-    env_key.fold_in(episode)
+    if episode == 0 {
+        env_key
+    } else {
+        env_key.fold_in(episode)
+    }
 }
 
 /// How one control step of one env ended.
@@ -180,5 +191,7 @@ mod tests {
         assert_ne!(a, episode_key(env_key(root, 3), 1));
         assert_ne!(a, episode_key(env_key(root, 2), 2));
         assert_ne!(a, episode_key(env_key(Key::from_seed(8), 3), 2));
+        // The first episode of env i starts from jax.random.split(root, n)[i].
+        assert_eq!(episode_key(env_key(root, 3), 0), root.split_n(5)[3]);
     }
 }

@@ -169,9 +169,10 @@ pub trait BatchEnv: Send {
     fn act_dim(&self) -> usize;
     /// Episode time limit in control steps.
     fn max_episode_steps(&self) -> u32;
-    /// Resets every env: env `i`'s episode `e` (counting from 0 here) draws its
-    /// initial state from `key.fold_in(i).fold_in(e)`. Also clears the
-    /// diverged count.
+    /// Resets every env: env `i`'s first episode draws its initial state from
+    /// `key.fold_in(i)` (JAX's `split(key, num_envs)[i]`), its episode `e >= 1`
+    /// (counting from 0 here) from `key.fold_in(i).fold_in(e)` unless the step
+    /// that starts it names a reset key. Also clears the diverged count.
     fn reset(&mut self, key: Key);
     /// Current observations `[num_envs * obs_dim]`.
     fn obs(&self) -> &[f32];
@@ -179,6 +180,15 @@ pub trait BatchEnv: Send {
     /// task), autoresets the ended envs and returns views of the results;
     /// an error (and no state change) if `actions` has the wrong length.
     fn try_step(&mut self, actions: &[f32]) -> Result<StepView<'_>, EnvError>;
+    /// [`BatchEnv::try_step`], except that an env `i` whose episode ends in
+    /// this step starts its next one from `reset_key.fold_in(i)`: the
+    /// Brax/JAX autoreset `reset_batch(split(reset_key, num_envs))` with a
+    /// fresh key every step, as the JAX/MJX reference PPO draws it.
+    fn try_step_with_reset_key(
+        &mut self,
+        actions: &[f32],
+        reset_key: Key,
+    ) -> Result<StepView<'_>, EnvError>;
     /// [`BatchEnv::try_step`] for callers that size their buffers from
     /// `num_envs() * act_dim()`.
     ///

@@ -202,10 +202,36 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         }
     }
 
+    /// Steps every chunk (see [`BatchEnv::try_step_with_reset_key`]).
+    fn step_chunks(
+        &mut self,
+        actions: &[f32],
+        reset_key: Option<Key>,
+    ) -> Result<StepView<'_>, EnvError> {
+        let expected = self.num_envs * T::ACT_DIM;
+        if actions.len() != expected {
+            return Err(EnvError::ActionLen {
+                expected,
+                got: actions.len(),
+            });
+        }
+        self.for_chunks(actions, reset_key, |chunk| simd::dispatch(StepChunk(chunk)));
+        let (n, od) = (self.num_envs, T::OBS_DIM);
+        Ok(StepView {
+            obs: &self.obs[..n * od],
+            reward: &self.reward[..n],
+            terminated: &self.terminated[..n],
+            truncated: &self.truncated[..n],
+            final_obs: &self.final_obs[..n * od],
+            episode_return: &self.ep_return[..n],
+            episode_length: &self.ep_length[..n],
+        })
+    }
+
     /// Runs `f` on every chunk, in parallel in the caller's rayon pool (a
     /// single chunk runs on the calling thread: rayon only enters the pool to
     /// split work).
-    fn for_chunks<F>(&mut self, actions: &[f32], f: F)
+    fn for_chunks<F>(&mut self, actions: &[f32], reset_key: Option<Key>, f: F)
     where
         F: Fn(Chunk<'_, T, R>) + Sync + Send,
     {
@@ -235,6 +261,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
                     first_env: c * per,
                     num_envs,
                     actions,
+                    reset_key,
                     qpos: t.0,
                     qvel: t.1,
                     slots: t.2,
@@ -258,6 +285,8 @@ struct Chunk<'a, T: Task, R: Real> {
     first_env: usize,
     num_envs: usize,
     actions: &'a [f32],
+    /// where given, an env `e` that ends this step restarts from `fold_in(e)`
+    reset_key: Option<Key>,
     qpos: &'a mut [R],
     qvel: &'a mut [R],
     slots: &'a mut [Slot],
@@ -382,7 +411,10 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                 c.ep_return[li] = rec.episode_return;
                 c.ep_length[li] = rec.episode_length;
                 if rec.end.done() {
-                    let key = episode_key(slot.key, slot.ep.episode);
+                    let key = match c.reset_key {
+                        Some(k) => k.fold_in((c.first_env + li) as u64),
+                        None => episode_key(slot.key, slot.ep.episode),
+                    };
                     T::reset(c.model, key, &mut sc.qpos, &mut sc.qvel);
                     b.set_world(l, &sc.qpos, &sc.qvel);
                     reset_mask |= 1 << l;
@@ -504,7 +536,9 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
     }
 
     fn reset(&mut self, key: Key) {
-        self.for_chunks(&[], |chunk| simd::dispatch(ResetChunk { chunk, root: key }));
+        self.for_chunks(&[], None, |chunk| {
+            simd::dispatch(ResetChunk { chunk, root: key })
+        });
     }
 
     fn obs(&self) -> &[f32] {
@@ -512,24 +546,15 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
     }
 
     fn try_step(&mut self, actions: &[f32]) -> Result<StepView<'_>, EnvError> {
-        let expected = self.num_envs * T::ACT_DIM;
-        if actions.len() != expected {
-            return Err(EnvError::ActionLen {
-                expected,
-                got: actions.len(),
-            });
-        }
-        self.for_chunks(actions, |chunk| simd::dispatch(StepChunk(chunk)));
-        let (n, od) = (self.num_envs, T::OBS_DIM);
-        Ok(StepView {
-            obs: &self.obs[..n * od],
-            reward: &self.reward[..n],
-            terminated: &self.terminated[..n],
-            truncated: &self.truncated[..n],
-            final_obs: &self.final_obs[..n * od],
-            episode_return: &self.ep_return[..n],
-            episode_length: &self.ep_length[..n],
-        })
+        self.step_chunks(actions, None)
+    }
+
+    fn try_step_with_reset_key(
+        &mut self,
+        actions: &[f32],
+        reset_key: Key,
+    ) -> Result<StepView<'_>, EnvError> {
+        self.step_chunks(actions, Some(reset_key))
     }
 
     fn qpos_f32(&self, out: &mut Vec<f32>) {

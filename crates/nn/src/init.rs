@@ -1,37 +1,35 @@
-//! Orthogonal initialisation (as `torch.nn.init.orthogonal_`).
+//! Orthogonal initialisation (as `jax.nn.initializers.orthogonal`, flax's).
 
 use horde_rng::Key;
 
 /// An orthogonal `[fan_in, fan_out]` weight matrix (row-major), scaled by `gain`.
 ///
-/// Follows `torch.nn.init.orthogonal_` on the torch weight of shape
-/// `[rows = fan_out, cols = fan_in]`: a standard-normal matrix (entry
-/// `(r, c)` drawn as `key.normal(r * cols + c)`), transposed if it is wide,
-/// QR-decomposed with the signs of `diag(R)` folded into `Q` (so the
-/// factorisation is the unique one with positive diagonal), transposed back
-/// and multiplied by `gain`. The result is stored transposed, as our layers
-/// compute `y = x W + b` with `W: [fan_in, fan_out]`. Consequently
-/// `W^T W = gain² I` when `fan_in >= fan_out`, and `W W^T = gain² I` otherwise.
+/// Follows `jax.nn.initializers.orthogonal` on a flax `Dense` kernel of shape
+/// `(fan_in, fan_out)`: a standard-normal f32 matrix of shape `(fan_in,
+/// fan_out)`, or `(fan_out, fan_in)` if `fan_in < fan_out`, entry `(r, c)`
+/// drawn as JAX's `normal(key, shape)` draws it (`key.normal_f32(r * cols + c)`);
+/// its QR decomposition with the signs of `diag(R)` folded into `Q` (so the
+/// factorisation is the unique one with positive diagonal); `Q`, transposed
+/// in the wide case, times `gain`. So the same key gives the same matrix as
+/// JAX up to the rounding of the QR, and `W^T W = gain² I` when `fan_in >=
+/// fan_out`, `W W^T = gain² I` otherwise.
 pub fn orthogonal(fan_in: usize, fan_out: usize, gain: f64, key: Key) -> Vec<f32> {
-    let (rows, cols) = (fan_out, fan_in);
     // Tall working matrix a: [m, n] with m >= n, column-major for Gram-Schmidt.
-    let transpose = rows < cols;
+    let transpose = fan_in < fan_out;
     let (m, n) = if transpose {
-        (cols, rows)
+        (fan_out, fan_in)
     } else {
-        (rows, cols)
+        (fan_in, fan_out)
     };
     let mut a = vec![0.0f64; m * n]; // a[j * m + i] = column j, row i
-    for r in 0..rows {
-        for c in 0..cols {
-            let g = key.normal((r * cols + c) as u64);
-            let (i, j) = if transpose { (c, r) } else { (r, c) };
-            a[j * m + i] = g;
+    for i in 0..m {
+        for j in 0..n {
+            a[j * m + i] = key.normal_f32((i * n + j) as u64) as f64;
         }
     }
     // Modified Gram-Schmidt with one re-orthogonalisation pass: Q with
     // orthonormal columns and R with a positive diagonal, i.e. exactly the
-    // sign-corrected Householder Q torch computes.
+    // sign-corrected Householder Q that JAX computes.
     for j in 0..n {
         for _pass in 0..2 {
             for p in 0..j {
@@ -52,13 +50,16 @@ pub fn orthogonal(fan_in: usize, fan_out: usize, gain: f64, key: Key) -> Vec<f32
             *y *= inv;
         }
     }
-    // Torch weight w_t[r][c] = gain * (transpose ? a[c][r] : a[r][c]); we store
-    // W[c][r] = w_t[r][c] (row-major [fan_in, fan_out]).
+    // W = gain * Q ([fan_in, fan_out] = [m, n]) or gain * Q^T ([n, m]).
     let mut w = vec![0.0f32; fan_in * fan_out];
-    for r in 0..rows {
-        for c in 0..cols {
-            let (i, j) = if transpose { (c, r) } else { (r, c) };
-            w[c * fan_out + r] = (gain * a[j * m + i]) as f32;
+    for i in 0..m {
+        for j in 0..n {
+            let q = (gain * a[j * m + i]) as f32;
+            if transpose {
+                w[j * fan_out + i] = q;
+            } else {
+                w[i * fan_out + j] = q;
+            }
         }
     }
     w
@@ -133,11 +134,11 @@ mod tests {
         let n = 6;
         let key = Key::from_seed(3);
         let w = orthogonal(n, n, 1.0, key);
-        // torch weight w_t[r][c] = W[c][r]; G[r][c] = normal(r*n + c).
+        // W = Q (not transposed for a square kernel); G[r][c] = normal_f32(r*n + c).
         for i in 0..n {
             for j in 0..n {
                 let rij: f64 = (0..n)
-                    .map(|r| w[i * n + r] as f64 * key.normal((r * n + j) as u64))
+                    .map(|r| w[r * n + i] as f64 * key.normal_f32((r * n + j) as u64) as f64)
                     .sum();
                 if i > j {
                     assert!(rij.abs() < 1e-5, "R[{i}][{j}] = {rij}");

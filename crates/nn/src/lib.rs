@@ -133,19 +133,43 @@ pub struct ActorCritic {
     pub critic: Mlp,
 }
 
+/// The key flax derives for the kernel of a module's `k`-th `Dense` layer
+/// (`Dense_k`, numbered in call order: the actor's three layers, then the
+/// critic's three) under `model.init(key, ...)` is `fold_in(key, FLAX_DENSE_FOLD[k])`:
+/// flax's `LazyRng` folds in the first 4 bytes (big-endian) of
+/// `sha1("Dense_k" ++ [1])`, the module's name and its rng counter (the kernel
+/// is its first parameter). Checked against flax in `tests/data/jax_streams`.
+pub const FLAX_DENSE_FOLD: [u64; 6] = [
+    2_998_342_421,
+    111_800_540,
+    1_369_348_361,
+    1_344_899_921,
+    3_539_931_972,
+    2_772_745_794,
+];
+
 impl ActorCritic {
-    /// Fresh networks: actor from `key.fold_in(0)` with head gain 0.01,
-    /// critic from `key.fold_in(1)` with head gain 1, `log_std = 0`.
+    /// Fresh networks, exactly as the JAX/MJX reference's flax `ActorCritic`
+    /// initialises them from the same `key`: actor layers from
+    /// `key.fold_in(FLAX_DENSE_FOLD[0..3])` with head gain 0.01, critic layers
+    /// from `FLAX_DENSE_FOLD[3..6]` with head gain 1, zero biases, `log_std = 0`.
     pub fn new(
         obs_dim: usize,
         act_dim: usize,
         hidden: usize,
         key: Key,
     ) -> Result<ActorCritic, NnError> {
+        let k = FLAX_DENSE_FOLD.map(|h| key.fold_in(h));
         Ok(ActorCritic {
-            actor: Mlp::new(obs_dim, hidden, act_dim, ACTOR_HEAD_GAIN, key.fold_in(0))?,
+            actor: Mlp::with_layer_keys(
+                obs_dim,
+                hidden,
+                act_dim,
+                ACTOR_HEAD_GAIN,
+                [k[0], k[1], k[2]],
+            )?,
             log_std: vec![0.0; act_dim],
-            critic: Mlp::new(obs_dim, hidden, 1, CRITIC_HEAD_GAIN, key.fold_in(1))?,
+            critic: Mlp::with_layer_keys(obs_dim, hidden, 1, CRITIC_HEAD_GAIN, [k[3], k[4], k[5]])?,
         })
     }
 

@@ -120,13 +120,25 @@ impl Mlp {
         head_gain: f64,
         key: Key,
     ) -> Result<Mlp, NnError> {
+        let keys = [key.fold_in(1), key.fold_in(2), key.fold_in(3)];
+        Self::with_layer_keys(n_in, hidden, n_out, head_gain, keys)
+    }
+
+    /// [`Mlp::new`] with the key of each layer's weights given.
+    pub fn with_layer_keys(
+        n_in: usize,
+        hidden: usize,
+        n_out: usize,
+        head_gain: f64,
+        keys: [Key; 3],
+    ) -> Result<Mlp, NnError> {
         check_dims(n_in, hidden, n_out)?;
         let o = offsets(n_in, hidden, n_out);
         let mut params = vec![0.0f32; o.end];
         let g = std::f64::consts::SQRT_2;
-        params[o.w1..o.b1].copy_from_slice(&orthogonal(n_in, hidden, g, key.fold_in(1)));
-        params[o.w2..o.b2].copy_from_slice(&orthogonal(hidden, hidden, g, key.fold_in(2)));
-        params[o.w3..o.b3].copy_from_slice(&orthogonal(hidden, n_out, head_gain, key.fold_in(3)));
+        params[o.w1..o.b1].copy_from_slice(&orthogonal(n_in, hidden, g, keys[0]));
+        params[o.w2..o.b2].copy_from_slice(&orthogonal(hidden, hidden, g, keys[1]));
+        params[o.w3..o.b3].copy_from_slice(&orthogonal(hidden, n_out, head_gain, keys[2]));
         Ok(Mlp {
             n_in,
             hidden,

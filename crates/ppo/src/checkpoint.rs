@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 const FORMAT: &str = "horde-ppo-checkpoint";
-const VERSION: &str = "1";
+const VERSION: &str = "2";
 
 fn err(path: &Path, message: impl ToString) -> TrainError {
     TrainError::Checkpoint {
@@ -83,6 +83,7 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<(), TrainError> {
     meta.insert("env_steps".to_string(), trainer.env_steps.to_string());
     meta.insert("records".to_string(), json(&trainer.records)?);
     meta.insert("env_state".to_string(), json(&trainer.env().snapshot())?);
+    meta.insert("rng_key".to_string(), json(&trainer.keys.key.0)?);
     meta.insert(
         "adam_steps".to_string(),
         json(&[
@@ -214,6 +215,7 @@ pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> 
     trainer.iteration = field(path, &meta, "iteration")?;
     trainer.env_steps = field(path, &meta, "env_steps")?;
     trainer.records = field::<Vec<IterationRecord>>(path, &meta, "records")?;
+    trainer.keys.key = horde_rng::Key(field(path, &meta, "rng_key")?);
     let snap: horde_env::EnvSnapshot = field(path, &meta, "env_state")?;
     trainer.env_mut().restore(&snap).map_err(|e| err(path, e))?;
     Ok(trainer)

@@ -263,7 +263,8 @@ impl Net {
     /// The actor's half of a rollout step, in fixed chunks of
     /// [`INFER_CHUNK`] rows over the rayon pool: the policy means `[rows *
     /// act_dim]` of `obs` `[rows * obs_dim]`, the sampled actions `mean +
-    /// exp(log_std) z` with `z = key.normal(row * act_dim + j)`, and their
+    /// exp(log_std) z` with `z = key.normal_f32(row * act_dim + j)` (JAX's
+    /// `normal(key, (rows, act_dim))`), and their
     /// log-probabilities `[rows]`. The bits do not depend on the thread count.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn actor_sample(
@@ -292,7 +293,7 @@ impl Net {
             for i in 0..r {
                 let (mi, ai) = (&m[i * ad..(i + 1) * ad], &mut a[i * ad..(i + 1) * ad]);
                 for j in 0..ad {
-                    let z = key.normal(((row0 + i) * ad + j) as u64) as f32;
+                    let z = key.normal_f32(((row0 + i) * ad + j) as u64);
                     ai[j] = mi[j] + log_std[j].exp() * z;
                 }
                 lp[i] = gaussian_logprob(ai, mi, log_std);

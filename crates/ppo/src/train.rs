@@ -44,13 +44,34 @@ pub enum TrainError {
     },
 }
 
-/// The stream names derived from the seed's root key.
-pub(crate) mod stream {
-    pub const INIT: u64 = 0;
-    pub const ENV: u64 = 1;
-    pub const ACTION: u64 = 2;
-    pub const SHUFFLE: u64 = 3;
-    pub const EVAL: u64 = 4;
+/// The random keys of a run, drawn exactly as the JAX/MJX reference
+/// (`ppo_mjx_ref.py`, CleanRL/PureJaxRL style) draws them, so that horde's
+/// seed S and the reference's seed S use the same random numbers:
+/// `key, eval_key = split(PRNGKey(seed))`; `key, init_key, reset_key =
+/// split(key, 3)` (network init as flax's from `init_key`, first reset
+/// states from `split(reset_key, num_envs)`); every rollout step `key,
+/// action_key, reset_key = split(key, 3)` (action noise `normal(action_key,
+/// (num_envs, act_dim))`, autoreset states from `split(reset_key,
+/// num_envs)`); after the rollout `key, update_key = split(key)`, and every
+/// epoch `update_key, perm_key = split(update_key)`, minibatches from
+/// `permutation(perm_key, batch)`; the eval resets from `split(eval_key,
+/// eval_envs)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunKeys {
+    /// the key carried from step to step (JAX's `runner` key)
+    pub key: Key,
+    /// the key of the deterministic evaluation
+    pub eval_key: Key,
+}
+
+impl RunKeys {
+    /// The keys of `seed` before anything is drawn, and the network-init and
+    /// first-reset keys.
+    pub fn new(seed: u64) -> (RunKeys, Key, Key) {
+        let (key, eval_key) = Key::from_seed(seed).split();
+        let (key, init_key, reset_key) = key.split3();
+        (RunKeys { key, eval_key }, init_key, reset_key)
+    }
 }
 
 /// Wall-clock split of one iteration (never part of the deterministic metrics).
@@ -85,13 +106,15 @@ struct Rollout {
 /// A PPO run in progress: config, env, networks, optimizer, rollout storage.
 pub struct Trainer {
     cfg: PpoConfig,
-    root: Key,
+    /// the run's random keys (saved in checkpoints)
+    pub(crate) keys: RunKeys,
     env: Box<dyn BatchEnv>,
     /// The actor-critic and its optimiser state.
     pub net: Net,
     ws: NetWorkspaces,
     ro: Rollout,
     perm: Vec<usize>,
+    perm_scratch: Vec<u64>,
     obs_dim: usize,
     act_dim: usize,
     /// iterations done so far.
@@ -116,11 +139,11 @@ impl Trainer {
     /// Validates the config, builds the env and the networks, resets the envs.
     pub fn new(cfg: PpoConfig) -> Result<Trainer, TrainError> {
         cfg.validate()?;
-        let root = Key::from_seed(cfg.seed);
+        let (keys, init_key, reset_key) = RunKeys::new(cfg.seed);
         let mut env = horde_env::make(&cfg.task, &env_config(&cfg, cfg.num_envs))?;
-        env.reset(root.fold_in(stream::ENV));
+        env.reset(reset_key);
         let (obs_dim, act_dim) = (env.obs_dim(), env.act_dim());
-        let net = Net::new(obs_dim, act_dim, cfg.hidden, root.fold_in(stream::INIT))?;
+        let net = Net::new(obs_dim, act_dim, cfg.hidden, init_key)?;
         let (n, t) = (cfg.num_envs, cfg.num_steps);
         let len = n * t;
         let mbs = cfg.minibatch_size();
@@ -144,8 +167,9 @@ impl Trainer {
                 trunc_values: vec![0.0; n],
             },
             perm: Vec::with_capacity(len),
+            perm_scratch: Vec::with_capacity(len),
             cfg,
-            root,
+            keys,
             env,
             net,
             ws,
@@ -155,6 +179,12 @@ impl Trainer {
             env_steps: 0,
             records: Vec::new(),
         })
+    }
+
+    /// The run's random keys as they stand (the carried key advances with
+    /// every rollout step and update).
+    pub fn keys(&self) -> RunKeys {
+        self.keys
     }
 
     /// The config this run uses.
@@ -232,20 +262,22 @@ impl Trainer {
         on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
     ) -> Result<(f64, f64, usize), TrainError> {
         let (n, od, ad) = (self.cfg.num_envs, self.obs_dim, self.act_dim);
-        let akey = self
-            .root
-            .fold_in(stream::ACTION)
-            .fold_in(self.iteration as u64);
         let (mut ep_sum, mut ep_len, mut ep_count) = (0.0f64, 0.0f64, 0usize);
         let Trainer {
-            env, net, ws, ro, ..
+            env,
+            net,
+            ws,
+            ro,
+            keys,
+            ..
         } = self;
         for t in 0..self.cfg.num_steps {
+            let (key, action_key, reset_key) = keys.key.split3();
+            keys.key = key;
             let base = t * n;
             let obs_t = &mut ro.obs[base * od..(base + n) * od];
             obs_t.copy_from_slice(env.obs());
             let obs_t = &*obs_t;
-            let skey = akey.fold_in(t as u64);
             let (a_ws, c_ws) = ws.split_infer(net, n);
             let values_t = &mut ro.values[base..base + n];
             let actions_t = &mut ro.actions[base * ad..(base + n) * ad];
@@ -261,8 +293,8 @@ impl Trainer {
             // only GAE needs).
             let (acted, valued) = rayon::join(
                 || -> Result<(f64, f64, usize), TrainError> {
-                    net.actor_sample(a_ws, obs_t, n, skey, mean, actions_t, logprobs_t)?;
-                    let step = env.step(actions_t);
+                    net.actor_sample(a_ws, obs_t, n, action_key, mean, actions_t, logprobs_t)?;
+                    let step = env.try_step_with_reset_key(actions_t, reset_key)?;
                     rewards_t.copy_from_slice(step.reward);
                     terminated_t.copy_from_slice(step.terminated);
                     truncated_t.copy_from_slice(step.truncated);
@@ -337,15 +369,14 @@ impl Trainer {
         };
         let lr = cfg.learning_rate as f32;
         let max_norm = cfg.max_grad_norm as f32;
-        let skey = self
-            .root
-            .fold_in(stream::SHUFFLE)
-            .fold_in(self.iteration as u64);
+        let (key, mut update_key) = self.keys.key.split();
+        self.keys.key = key;
         let mut sums = [0.0f64; 6];
         let mut count = 0usize;
-        for epoch in 0..cfg.update_epochs {
-            skey.fold_in(epoch as u64)
-                .permutation(&mut self.perm, batch);
+        for _ in 0..cfg.update_epochs {
+            let (next, perm_key) = update_key.split();
+            update_key = next;
+            perm_key.permutation(batch, &mut self.perm, &mut self.perm_scratch);
             for idx in self.perm.chunks(mbs) {
                 let ro = &self.ro;
                 let s = self.net.train_step(
@@ -394,7 +425,13 @@ impl Trainer {
         &mut self,
         on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
     ) -> Result<EvalResult, TrainError> {
-        evaluate_policy(&self.cfg, &self.net, &mut self.ws, self.root, on_frame)
+        evaluate_policy(
+            &self.cfg,
+            &self.net,
+            &mut self.ws,
+            self.keys.eval_key,
+            on_frame,
+        )
     }
 
     /// [`Trainer::evaluate`] with other eval sizes (validated like the config).
@@ -410,7 +447,7 @@ impl Trainer {
             ..self.cfg.clone()
         };
         cfg.validate()?;
-        evaluate_policy(&cfg, &self.net, &mut self.ws, self.root, on_frame)
+        evaluate_policy(&cfg, &self.net, &mut self.ws, self.keys.eval_key, on_frame)
     }
 }
 
@@ -446,12 +483,12 @@ pub(crate) fn evaluate_policy(
     cfg: &PpoConfig,
     net: &Net,
     ws: &mut NetWorkspaces,
-    root: Key,
+    eval_key: Key,
     on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
 ) -> Result<EvalResult, TrainError> {
     let n = cfg.eval_envs;
     let mut env = horde_env::make(&cfg.task, &env_config(cfg, n))?;
-    env.reset(root.fold_in(stream::EVAL));
+    env.reset(eval_key);
     let ad = env.act_dim();
     let mut mean = vec![0.0f32; n * ad];
     let mut alive = vec![true; n];

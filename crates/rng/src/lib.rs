@@ -7,6 +7,14 @@
 //! mutating anything. So every random number in horde is a pure function of
 //! (seed, the path of splits/fold-ins, counter): results cannot depend on the
 //! number of threads or on the order in which work is scheduled.
+//!
+//! The keys are JAX's own (`jax.random` with the default partitionable
+//! Threefry): `Key::from_seed`, `split`, `split3`, `split_n`, `fold_in`,
+//! `bits32`, `uniform_f32` and `permutation` give JAX's bits exactly and
+//! `normal_f32` agrees to a few ulp (tested against `jax.random` in
+//! `tests/jax.rs`), so a horde run can draw the very random numbers a JAX
+//! program draws from the same seed. `uniform`, `uniform_range` and `normal`
+//! are horde's own `f64` draws for tests and tools.
 
 /// Rotation constants of Threefry-2x32 (Random123).
 const ROTATIONS: [[u32; 4]; 2] = [[13, 15, 26, 6], [17, 29, 16, 24]];
@@ -57,14 +65,28 @@ impl Key {
         (0..n as u64).map(|i| Key(self.bits(i))).collect()
     }
 
-    /// The child key named by `data` (as `jax.random.fold_in`): the same
-    /// (key, data) always gives the same child, different data give
-    /// independent children. Used to derive per-env, per-episode streams.
+    /// The child key named by `data`, exactly `jax.random.fold_in(key, data)`
+    /// (partitionable Threefry: the block of counter `data`, so `fold_in(i)`
+    /// is also the `i`-th key of `jax.random.split(key, n)` for any `n > i`).
+    /// The same (key, data) always gives the same child, different data give
+    /// independent children. Used to derive per-env streams.
     #[inline(always)]
     pub fn fold_in(self, data: u64) -> Key {
-        // Domain-separated from `bits`/`split` by hashing twice.
-        let once = threefry2x32(self.0, [(data >> 32) as u32, data as u32]);
-        Key(threefry2x32(once, [0x9E37_79B9, 0x7F4A_7C15]))
+        Key(self.bits(data))
+    }
+
+    /// `[split(key, 3)]` as `jax.random.split(key, 3)`.
+    #[inline]
+    pub fn split3(self) -> (Key, Key, Key) {
+        (Key(self.bits(0)), Key(self.bits(1)), Key(self.bits(2)))
+    }
+
+    /// 32 random bits for `counter`: element `counter` of
+    /// `jax.random.bits(key, shape, uint32)` (the XOR of the block's halves).
+    #[inline(always)]
+    pub fn bits32(self, counter: u64) -> u32 {
+        let [a, b] = self.bits(counter);
+        a ^ b
     }
 
     /// A uniform `f64` in `[0, 1)` with 53 random bits.
@@ -75,11 +97,26 @@ impl Key {
         x as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// A uniform `f32` in `[0, 1)` with 24 random bits.
+    /// A uniform `f32` in `[lo, hi)`: element `counter` of
+    /// `jax.random.uniform(key, shape, float32, lo, hi)`, bit for bit (23
+    /// random mantissa bits give a float in `[1, 2)`, minus 1, then one fused
+    /// multiply-add to scale and shift, as XLA's CPU code computes it).
     #[inline(always)]
-    pub fn uniform_f32(self, counter: u64) -> f32 {
-        let [a, _] = self.bits(counter);
-        (a >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+    pub fn uniform_f32(self, counter: u64, lo: f32, hi: f32) -> f32 {
+        let unit = f32::from_bits((self.bits32(counter) >> 9) | 0x3F80_0000) - 1.0;
+        lo.max(unit.mul_add(hi - lo, lo))
+    }
+
+    /// A standard normal `f32`: element `counter` of
+    /// `jax.random.normal(key, shape, float32)`, i.e. `sqrt(2) erfinv(u)` with
+    /// `u` uniform in `(-1, 1)`. Agrees with JAX to a few ulp: the
+    /// logarithm inside [`erf_inv_f32`] is correctly rounded here and XLA's
+    /// differs from that by an ulp on a few percent of inputs.
+    #[inline]
+    pub fn normal_f32(self, counter: u64) -> f32 {
+        // np.nextafter(-1, 0) in f32
+        const LO: f32 = -(1.0 - f32::EPSILON / 2.0);
+        std::f32::consts::SQRT_2 * erf_inv_f32(self.uniform_f32(counter, LO, 1.0))
     }
 
     /// A uniform `f64` in `[lo, hi)`.
@@ -99,16 +136,120 @@ impl Key {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
-    /// A uniformly random permutation of `0..n` (Fisher-Yates), written into `out`.
-    pub fn permutation(self, out: &mut Vec<usize>, n: usize) {
+    /// A uniformly random permutation of `0..n` written into `out`, exactly
+    /// `jax.random.permutation(key, n)`: a few rounds (3 log n / log(2^32 - 1),
+    /// rounded up: 1 round below about 1600 elements, 2 up to 2.6 million)
+    /// of a stable sort by fresh 32-bit random keys, each round's keys from
+    /// the second half of a split. `scratch` is reused between calls.
+    ///
+    /// # Panics
+    /// If `n` exceeds `u32::MAX` (JAX's sort keys would not be unique-able either).
+    pub fn permutation(self, n: usize, out: &mut Vec<usize>, scratch: &mut Vec<u64>) {
+        assert!(n <= u32::MAX as usize, "permutation of {n} elements");
         out.clear();
         out.extend(0..n);
-        for i in (1..n).rev() {
-            let [a, b] = self.bits(i as u64);
-            let r = ((a as u64) << 32 | b as u64) % (i as u64 + 1);
-            out.swap(i, r as usize);
+        let rounds = (3.0 * (n.max(1) as f64).ln() / (u32::MAX as f64).ln()).ceil() as usize;
+        scratch.clear();
+        scratch.resize(2 * n, 0);
+        let (a, b) = scratch.split_at_mut(n);
+        let mut key = self;
+        for _ in 0..rounds {
+            let (next, sub) = key.split();
+            key = next;
+            // (sort key << 32 | position), stably sorted by the sort key.
+            for (i, x) in a.iter_mut().enumerate() {
+                *x = (sub.bits32(i as u64) as u64) << 32 | i as u64;
+            }
+            radix_sort_by_high_half(a, b);
+            for (o, x) in b.iter_mut().zip(a.iter()) {
+                *o = out[(x & 0xFFFF_FFFF) as usize] as u64;
+            }
+            for (o, &x) in out.iter_mut().zip(b.iter()) {
+                *o = x as usize;
+            }
         }
     }
+}
+
+/// Stable LSD radix sort of `a` by the upper 32 bits of each element (four
+/// counting passes over its bytes, through `tmp`, of the same length); the
+/// result is left in `a`. Stable like JAX's `sort_key_val`, and a few times
+/// faster than a comparison sort at PPO batch sizes.
+fn radix_sort_by_high_half(a: &mut [u64], tmp: &mut [u64]) {
+    let mut counts = [[0usize; 256]; 4];
+    for &x in a.iter() {
+        for (d, c) in counts.iter_mut().enumerate() {
+            c[((x >> (32 + 8 * d)) & 0xFF) as usize] += 1;
+        }
+    }
+    for c in counts.iter_mut() {
+        let mut sum = 0;
+        for v in c.iter_mut() {
+            let n = *v;
+            *v = sum;
+            sum += n;
+        }
+    }
+    fn pass(src: &[u64], dst: &mut [u64], next: &mut [usize; 256], shift: u32) {
+        for &x in src {
+            let k = ((x >> shift) & 0xFF) as usize;
+            dst[next[k]] = x;
+            next[k] += 1;
+        }
+    }
+    let [c0, c1, c2, c3] = &mut counts;
+    pass(a, tmp, c0, 32);
+    pass(tmp, a, c1, 40);
+    pass(a, tmp, c2, 48);
+    pass(tmp, a, c3, 56);
+}
+
+/// Coefficients of Giles' single-precision inverse error function ("Approximating
+/// the erfinv function", GPU Computing Gems, 2011), the form XLA evaluates
+/// `erf_inv` in: a degree-8 polynomial in `w - 2.5` where `w = -log(1 - x^2) < 5`,
+/// and in `sqrt(w) - 3` beyond (highest degree first).
+const ERF_INV_CENTRAL: [f32; 9] = [
+    2.810_226_4e-8,
+    3.432_739_4e-7,
+    -3.523_387_7e-6,
+    -4.391_506_5e-6,
+    2.185_808_7e-4,
+    -1.253_725e-3,
+    -4.177_681_6e-3,
+    2.466_407_3e-1,
+    1.501_409_4,
+];
+const ERF_INV_TAIL: [f32; 9] = [
+    -2.002_142_6e-4,
+    1.009_505_6e-4,
+    1.349_343_2e-3,
+    -3.673_428_4e-3,
+    5.739_507_7e-3,
+    -7.622_461_3e-3,
+    9.438_870_5e-3,
+    1.001_674,
+    2.832_976_8,
+];
+
+/// The inverse error function in `f32` for `x` in `[-1, 1]` (Giles), with
+/// fused multiply-adds (as XLA's CPU code) and `log1p` evaluated in `f64`
+/// and rounded, so the bits do not depend on the platform's libm.
+#[inline]
+pub fn erf_inv_f32(x: f32) -> f32 {
+    if x.abs() == 1.0 {
+        return x * f32::INFINITY;
+    }
+    let w = -((-(x * x)) as f64).ln_1p() as f32;
+    let (t, c) = if w < 5.0 {
+        (w - 2.5, &ERF_INV_CENTRAL)
+    } else {
+        (w.sqrt() - 3.0, &ERF_INV_TAIL)
+    };
+    let mut p = c[0];
+    for &ci in &c[1..] {
+        p = p.mul_add(t, ci);
+    }
+    p * x
 }
 
 #[cfg(test)]
@@ -177,8 +318,8 @@ mod tests {
 
     #[test]
     fn permutation_is_a_permutation() {
-        let mut p = Vec::new();
-        Key::from_seed(3).permutation(&mut p, 1000);
+        let (mut p, mut scratch) = (Vec::new(), Vec::new());
+        Key::from_seed(3).permutation(1000, &mut p, &mut scratch);
         let mut q = p.clone();
         q.sort();
         assert_eq!(q, (0..1000).collect::<Vec<_>>());

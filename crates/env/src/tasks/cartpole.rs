@@ -44,13 +44,17 @@ impl Task for Cartpole {
         Ok(())
     }
 
+    /// `kq, kv = split(key)`, then `qpos` and `qvel` f32-uniform in
+    /// `[-0.05, 0.05)` from `kq` and `kv`: bit for bit the reset state JAX
+    /// draws for the same key (`jax.random.uniform(kq, (nq,), float32, ...)`).
     fn reset(_m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
+        let (kq, kv) = key.split();
+        let b = RESET_BOUND as f32;
         for (j, q) in qpos.iter_mut().enumerate() {
-            *q = key.uniform_range(j as u64, -RESET_BOUND, RESET_BOUND);
+            *q = kq.uniform_f32(j as u64, -b, b) as f64;
         }
-        let nq = qpos.len() as u64;
         for (j, v) in qvel.iter_mut().enumerate() {
-            *v = key.uniform_range(nq + j as u64, -RESET_BOUND, RESET_BOUND);
+            *v = kv.uniform_f32(j as u64, -b, b) as f64;
         }
     }
 
