@@ -685,6 +685,18 @@ fn seeds_runs_each_seed_as_train_does_and_summarises_the_band() {
     for id in ["median-0", "q1-0", "q3-0"] {
         assert!(curves.contains(&format!("data-series=\"{id}\"")), "{id}");
     }
+    // No seed in common with "other": no paired line. Against its own band,
+    // a rerun of two of its seeds agrees at every iteration.
+    assert!(!out.contains("paired by seed"), "{out}");
+    let mut a = vec!["seeds", "--seeds", "4,11", "--quiet", "--compare", s(&json)];
+    a.extend(small);
+    let again = ok(&horde(&a));
+    let paired = format!(
+        "paired by seed with horde {} (2 common seeds): same training return \
+         in 2 at iteration 1, 2 at 4;",
+        env!("CARGO_PKG_VERSION")
+    );
+    assert!(again.contains(&paired), "{again}");
 
     // Bad input is rejected before any training, naming what is wrong.
     let none = d.join("never.json");

@@ -116,6 +116,9 @@ pub fn run(args: Args) -> Result<()> {
     print!("{}", report.table());
     if let Some(c) = &compare {
         println!("{}: {}", c.label, c.summary.line());
+        if let Some(p) = horde_lab::seed_band::Paired::of(&report, c) {
+            println!("{}", p.line(&c.label));
+        }
     }
     println!(
         "({} on {device}, {threads} threads, {} envs, {} env steps per run)",

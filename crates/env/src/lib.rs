@@ -10,10 +10,11 @@
 //!   into preallocated buffers: no allocation in the hot loop. The final
 //!   observation of an ended episode is kept ([`StepView::final_obs`]) so the
 //!   learner can bootstrap a truncated episode from V(real next state).
-//! - Randomness is explicit ([`Key`], Threefry-2x32): env `i`'s `e`-th episode
-//!   draws its initial state from `key.fold_in(i).fold_in(e)` (see
-//!   [`episode`]), so results are bitwise identical for any thread count and
-//!   any chunking.
+//! - Randomness is explicit ([`Key`], JAX's Threefry-2x32): env `i`'s first
+//!   episode draws its initial state from `key.fold_in(i)`, later ones from
+//!   `key.fold_in(i).fold_in(e)` or, where the step names a reset key `k`,
+//!   from `k.fold_in(i)` (see [`episode`]), so results are bitwise identical
+//!   for any thread count and any chunking.
 //! - A task ([`Task`]) is an MJCF model plus observation, reward, termination
 //!   and reset functions, written once, generic over the physics number type,
 //!   and run on SIMD lanes ([`Precision::F32`], the default) or on `f64`

@@ -204,6 +204,131 @@ impl BandSummary {
     }
 }
 
+/// Seed-by-seed agreement of two bands over the seeds both ran. Meaningful
+/// when a seed names the same random numbers in both, as in horde and the
+/// JAX/MJX reference: their runs are then the same computation up to f32
+/// rounding, and this shows how long they stay the same before the rounding
+/// differences grow (training is chaotic) and the runs decorrelate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Paired {
+    /// Number of seeds in both bands.
+    pub seeds: usize,
+    /// Per iteration (index 0 = iteration 1): the number of common seeds
+    /// whose mean training return agrees (to 1e-4 relative, or no episode
+    /// ended in either), as long as both bands have that iteration.
+    pub same_train_return: Vec<usize>,
+    /// Pearson correlation of the eval returns over the common seeds (NaN
+    /// if either side is constant).
+    pub eval_correlation: f64,
+}
+
+impl Paired {
+    /// Pairs `a`'s rows with `b`'s by seed; `None` with fewer than 2 common seeds.
+    pub fn of(a: &SeedReport, b: &SeedReport) -> Option<Paired> {
+        let pairs: Vec<(&SeedRow, &SeedRow)> = a
+            .rows
+            .iter()
+            .filter_map(|ra| {
+                b.rows
+                    .iter()
+                    .find(|rb| rb.seed == ra.seed)
+                    .map(|rb| (ra, rb))
+            })
+            .collect();
+        if pairs.len() < 2 {
+            return None;
+        }
+        let iters = pairs
+            .iter()
+            .map(|(x, y)| x.episode_return.len().min(y.episode_return.len()))
+            .min()
+            .unwrap_or(0);
+        let same = |x: Option<f64>, y: Option<f64>| match (x, y) {
+            (Some(x), Some(y)) => (x - y).abs() <= 1e-4 * y.abs().max(1.0),
+            (None, None) => true,
+            _ => false,
+        };
+        let same_train_return = (0..iters)
+            .map(|t| {
+                pairs
+                    .iter()
+                    .filter(|(x, y)| same(x.episode_return[t], y.episode_return[t]))
+                    .count()
+            })
+            .collect();
+        let n = pairs.len() as f64;
+        let (ma, mb) = (
+            pairs.iter().map(|(x, _)| x.eval_return).sum::<f64>() / n,
+            pairs.iter().map(|(_, y)| y.eval_return).sum::<f64>() / n,
+        );
+        let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+        for (x, y) in &pairs {
+            let (da, db) = (x.eval_return - ma, y.eval_return - mb);
+            sab += da * db;
+            saa += da * da;
+            sbb += db * db;
+        }
+        Some(Paired {
+            seeds: pairs.len(),
+            same_train_return,
+            eval_correlation: sab / (saa * sbb).sqrt(),
+        })
+    }
+
+    /// The first iteration (1-based) at which fewer than half of the seeds
+    /// still agree, if any.
+    pub fn half_diverged_at(&self) -> Option<usize> {
+        self.same_train_return
+            .iter()
+            .position(|&k| 2 * k < self.seeds)
+            .map(|t| t + 1)
+    }
+
+    /// One line: `same training return as OTHER in 200 of 200 common seeds at
+    /// iteration 1, 180 at 5, ...; half have diverged by iteration 11; eval
+    /// returns correlate 0.03`.
+    pub fn line(&self, other: &str) -> String {
+        let last = self.same_train_return.len();
+        let mut marks: Vec<usize> = [1, 5, 10, 20, 30]
+            .into_iter()
+            .filter(|&t| t <= last)
+            .collect();
+        if last > 0 && marks.last() != Some(&last) {
+            marks.push(last);
+        }
+        let mut out = format!(
+            "paired by seed with {other} ({} common seeds): ",
+            self.seeds
+        );
+        if marks.is_empty() {
+            out.push_str("no training returns to compare");
+        } else {
+            out.push_str("same training return in ");
+            let parts: Vec<String> = marks
+                .iter()
+                .enumerate()
+                .map(|(k, &t)| {
+                    let n = self.same_train_return[t - 1];
+                    if k == 0 {
+                        format!("{n} at iteration {t}")
+                    } else {
+                        format!("{n} at {t}")
+                    }
+                })
+                .collect();
+            out.push_str(&parts.join(", "));
+            if let Some(t) = self.half_diverged_at() {
+                out.push_str(&format!("; half have diverged by iteration {t}"));
+            }
+        }
+        out.push_str(&format!(
+            "; eval returns correlate {:.2}",
+            self.eval_correlation
+        ));
+        out
+    }
+}
+
 /// The JSON document `horde seeds --json` writes (and `--compare` reads).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeedReport {
@@ -481,6 +606,34 @@ mod tests {
             episode_return: vec![None, Some(20.0), Some(eval_return / 2.0)],
             timing: SeedTiming::default(),
         }
+    }
+
+    #[test]
+    fn paired_counts_agreeing_seeds_per_iteration() {
+        let a = report(
+            "a",
+            None,
+            (0..4).map(|s| row(s, 100.0 + s as f64)).collect(),
+        )
+        .unwrap();
+        let mut rows: Vec<SeedRow> = (1..6).map(|s| row(s, 300.0 - s as f64)).collect();
+        rows[0].episode_return = vec![None, Some(20.0), Some(50.5)]; // seed 1 agrees to the end
+        rows[1].episode_return = vec![None, Some(20.00001), Some(7.0)]; // seed 2 until iteration 2
+        rows[2].episode_return = vec![Some(3.0), Some(20.0), Some(1.0)]; // seed 3 at iteration 2 only
+        let b = report("b", None, rows).unwrap();
+        let p = Paired::of(&a, &b).unwrap();
+        assert_eq!(p.seeds, 3);
+        assert_eq!(p.same_train_return, vec![2, 3, 1]);
+        assert_eq!(p.half_diverged_at(), Some(3));
+        // eval returns 101, 102, 103 against 299, 298, 297: perfectly anti-correlated
+        assert!((p.eval_correlation + 1.0).abs() < 1e-12);
+        assert_eq!(
+            p.line("b"),
+            "paired by seed with b (3 common seeds): same training return in 2 at iteration 1, \
+             1 at 3; half have diverged by iteration 3; eval returns correlate -1.00"
+        );
+        let c = report("c", None, vec![row(9, 1.0)]).unwrap();
+        assert_eq!(Paired::of(&a, &c), None);
     }
 
     #[test]

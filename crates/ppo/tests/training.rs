@@ -105,12 +105,16 @@ fn learns_well_above_random() {
 }
 
 /// The learning band at the defaults (64 envs, 300k env steps): the median
-/// eval return over seeds 0-9. Measured: 458.1 335.4 265.6 265.2 250.4 500.0
-/// 361.6 353.7 211.0 360.5 (median 344.6; over seeds 0-19, 343.7); the
-/// JAX/MJX reference's median is about 330. A median of five seeds moves by
-/// more than 100 with the rounding of the arithmetic alone, so the band is
-/// checked over ten; broken learning (a wrong gradient, GAE or sampling)
-/// lands far below 280.
+/// eval return over seeds 0-9, and the issue's own check, the median of
+/// seeds 0-4. Measured: 317.7 297.1 347.2 489.0 174.8 413.2 288.1 474.8 355.7
+/// 282.4 (median 332.4, seeds 0-4 317.7; over seeds 0-199, 319.6); the
+/// JAX/MJX reference's median over seeds 0-199 is 323.5. horde draws the
+/// reference's random numbers, but the two runs of a seed decorrelate within
+/// about 15 iterations (f32 rounding differences grow), so which five seeds
+/// are lucky is a draw: a median of five seeds moves by more than 100 with
+/// the last bit of the arithmetic alone, and 33 of horde's 40 five-seed groups
+/// over seeds 0-199 clear 280. Broken learning (a wrong gradient, GAE or
+/// sampling) lands far below 280 on either check.
 #[test]
 #[cfg_attr(
     debug_assertions,
@@ -127,6 +131,13 @@ fn default_config_learns_in_the_reference_band_over_ten_seeds() {
         })
         .collect();
     let shown = format!("{evals:?}");
+    let mut first5 = evals[..5].to_vec();
+    first5.sort_by(f64::total_cmp);
+    assert!(
+        first5[2] >= 280.0,
+        "seeds 0-4: median {} of {shown}",
+        first5[2]
+    );
     evals.sort_by(f64::total_cmp);
     let median = 0.5 * (evals[4] + evals[5]);
     assert!(median >= 280.0, "median {median} of {shown}");
