@@ -18,7 +18,8 @@
 //! those of JAX's `reset_batch(split(key, num_envs))`) and starts env `i`'s
 //! first episode from `env_key[i]` itself. By default the `e`-th episode
 //! (`e >= 1`, counting from 0 after `reset`) draws its initial state from
-//! [`episode_key`]`(env_key[i], e) = env_key[i].fold_in(e)`; a step given a
+//! [`episode_key`]`(env_key[i], e) = env_key[i].fold_in(2^63 + e)`, a
+//! counter no task's reset splits `env_key[i]` into; a step given a
 //! reset key `k` (`BatchEnv::try_step_with_reset_key`) instead starts env
 //! `i`'s next episode from `k.fold_in(i)`, the Brax/JAX autoreset pattern
 //! `reset_batch(split(k, num_envs))` with a fresh `k` every step.
@@ -33,14 +34,20 @@ pub fn env_key(root: Key, env: usize) -> Key {
     root.fold_in(env as u64)
 }
 
+/// The first counter of the later episodes' keys: far above the counters a
+/// task's reset splits the first episode's key into (`split` uses 0 and 1).
+pub const LATER_EPISODES: u64 = 1 << 63;
+
 /// The key of the `episode`-th episode of an env whose stream is `env_key`:
-/// the env key itself for the first episode, `env_key.fold_in(episode)` after.
+/// the env key itself for the first episode, `env_key.fold_in(2^63 +
+/// episode)` after (so no later episode's key is a key the first episode's
+/// reset drew from).
 #[inline]
 pub fn episode_key(env_key: Key, episode: u64) -> Key {
     if episode == 0 {
         env_key
     } else {
-        env_key.fold_in(episode)
+        env_key.fold_in(LATER_EPISODES + episode)
     }
 }
 
@@ -191,7 +198,13 @@ mod tests {
         assert_ne!(a, episode_key(env_key(root, 3), 1));
         assert_ne!(a, episode_key(env_key(root, 2), 2));
         assert_ne!(a, episode_key(env_key(Key::from_seed(8), 3), 2));
-        // The first episode of env i starts from jax.random.split(root, n)[i].
-        assert_eq!(episode_key(env_key(root, 3), 0), root.split_n(5)[3]);
+        // The first episode of env i starts from jax.random.split(root, n)[i];
+        // no later episode reuses a key the first one split off.
+        let k = env_key(root, 3);
+        assert_eq!(episode_key(k, 0), root.split_n(5)[3]);
+        let (kq, kv) = k.split();
+        for e in 1..100 {
+            assert!(![k, kq, kv].contains(&episode_key(k, e)), "episode {e}");
+        }
     }
 }

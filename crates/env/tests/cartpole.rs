@@ -20,14 +20,14 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 /// The reset state of env `e`'s episode `k` after `reset(root)`, rounded
 /// to the lane precision of `R`.
 fn expected_reset<R: Real>(env: &VecEnv<Cartpole, R>, root: Key, e: usize, k: u64) -> Vec<f64> {
+    reset_from(env, episode_key(env_key(root, e), k))
+}
+
+/// The reset state drawn from `key`, rounded to the lane precision of `R`.
+fn reset_from<R: Real>(env: &VecEnv<Cartpole, R>, key: Key) -> Vec<f64> {
     let mut qpos = vec![0.0; 2];
     let mut qvel = vec![0.0; 2];
-    Cartpole::reset(
-        env.model(),
-        episode_key(env_key(root, e), k),
-        &mut qpos,
-        &mut qvel,
-    );
+    Cartpole::reset(env.model(), key, &mut qpos, &mut qvel);
     qpos.iter()
         .chain(qvel.iter())
         .map(|&x| R::splat(x).lane(0).into())
@@ -140,7 +140,12 @@ fn autoreset_replaces_exactly_the_ended_envs() {
     for t in 0..200 {
         uniform_actions(akey, t, &mut actions);
         let before: Vec<_> = (0..n).map(|e| env.episode_state(e)).collect();
-        let v = env.step(&actions);
+        // Every other step names a reset key, as the PPO rollout does.
+        let reset_key = (t % 2 == 1).then(|| Key::from_seed(1234).fold_in(t));
+        let v = match reset_key {
+            Some(k) => env.try_step_with_reset_key(&actions, k).unwrap(),
+            None => env.step(&actions),
+        };
         let (term, trunc) = (v.terminated.to_vec(), v.truncated.to_vec());
         let (obs, final_obs) = (v.obs.to_vec(), v.final_obs.to_vec());
         let lens = v.episode_length.to_vec();
@@ -154,8 +159,12 @@ fn autoreset_replaces_exactly_the_ended_envs() {
                 assert_eq!(lens[e], before[e].steps + 1);
                 assert_eq!(s.steps, 0);
                 assert_eq!(s.episode, before[e].episode + 1);
-                // The new state is exactly the next episode's reset draw.
-                let want = expected_reset(&env, root, e, s.episode);
+                // The new state is exactly the next episode's reset draw:
+                // from the step's reset key where it named one.
+                let want = match reset_key {
+                    Some(k) => reset_from(&env, k.fold_in(e as u64)),
+                    None => expected_reset(&env, root, e, s.episode),
+                };
                 assert_eq!(state_vec(&env, e), want);
                 assert_eq!(o[0] as f64, want[0]);
                 assert_eq!(o[4] as f64, want[3]);
