@@ -146,8 +146,9 @@ fn seed_0_first_iteration_is_the_references() {
             "{key}: horde {got} vs reference {want}"
         );
     };
-    close(rec.value_loss, "v_loss", 1e-3);
-    close(rec.entropy, "entropy", 1e-4);
-    close(rec.policy_loss, "pg_loss", 5e-2);
+    // Measured: 1e-7 (value loss, entropy) and 1.4e-5 (policy loss) relative.
+    close(rec.value_loss, "v_loss", 1e-5);
+    close(rec.entropy, "entropy", 1e-5);
+    close(rec.policy_loss, "pg_loss", 1e-3);
     assert_eq!(trainer.keys().key, key(&it["key_after"]));
 }
