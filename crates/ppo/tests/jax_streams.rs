@@ -6,26 +6,16 @@
 //! statistics. horde, drawing the same random numbers, must reproduce them
 //! up to f32 rounding (its physics and the reference's MJX agree to ~1e-6).
 
+use common::f32s;
 use horde_ppo::train::{RunKeys, Trainer};
 use horde_ppo::PpoConfig;
 use horde_rng::Key;
 use serde_json::Value;
 
-fn fixture() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../tests/data/jax_streams/jax_streams.json"
-    );
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap()
-}
+mod common;
 
-fn f32s(v: &Value) -> Vec<f32> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap() as f32)
-        .collect()
+fn fixture() -> Value {
+    common::fixture("jax_streams/jax_streams.json")
 }
 
 fn key(v: &Value) -> Key {

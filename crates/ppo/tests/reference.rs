@@ -5,6 +5,7 @@
 //! the parameters after them, and a GAE case. horde must give the same
 //! numbers up to f32 rounding.
 
+use common::f32s;
 use horde_ppo::gae::{compute_gae, GaeInput};
 use horde_ppo::loss::LossCoefs;
 use horde_ppo::net::{Net, NetWorkspaces};
@@ -12,21 +13,10 @@ use horde_ppo::train::TrainBatch;
 use horde_rng::Key;
 use serde_json::Value;
 
-fn fixture() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../tests/data/ppo_reference/ppo_reference.json"
-    );
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap()
-}
+mod common;
 
-fn f32s(v: &Value) -> Vec<f32> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap() as f32)
-        .collect()
+fn fixture() -> Value {
+    common::fixture("ppo_reference/ppo_reference.json")
 }
 
 fn bools(v: &Value) -> Vec<bool> {
