@@ -10,7 +10,7 @@ use crate::math::{
     MJ_MINVAL, MJ_PI,
 };
 use crate::reader::{Ctx, Spec, Src, Tri};
-use horde_physics::{GeomType, Integrator, JointType, Model, Opt};
+use horde_physics::{GeomType, Integrator, JointType, Model, Opt, SOLIMP, SOLREF};
 use std::collections::HashMap;
 
 type Result<T> = std::result::Result<T, MjcfError>;
@@ -97,6 +97,7 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             gravity: spec.option.gravity,
             integrator: Integrator::Euler,
             eulerdamp: spec.option.eulerdamp,
+            ..Opt::default()
         },
         body_name: Vec::with_capacity(nbody),
         body_parentid: Vec::with_capacity(nbody),
@@ -122,6 +123,9 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         jnt_stiffness: Vec::with_capacity(njnt),
         jnt_limited: Vec::with_capacity(njnt),
         jnt_range: Vec::with_capacity(njnt),
+        jnt_margin: Vec::with_capacity(njnt),
+        jnt_solref: Vec::with_capacity(njnt),
+        jnt_solimp: Vec::with_capacity(njnt),
         qpos0: Vec::with_capacity(njnt),
         qpos_spring: Vec::with_capacity(njnt),
         dof_bodyid: Vec::with_capacity(njnt),
@@ -129,6 +133,9 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         dof_parentid: Vec::with_capacity(njnt),
         dof_damping: Vec::with_capacity(njnt),
         dof_armature: Vec::with_capacity(njnt),
+        dof_frictionloss: Vec::with_capacity(njnt),
+        dof_solref: Vec::with_capacity(njnt),
+        dof_solimp: Vec::with_capacity(njnt),
         geom_name: Vec::with_capacity(ngeom),
         geom_type: Vec::with_capacity(ngeom),
         geom_bodyid: Vec::with_capacity(ngeom),
@@ -137,6 +144,15 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         geom_quat: Vec::with_capacity(ngeom),
         geom_contype: Vec::with_capacity(ngeom),
         geom_conaffinity: Vec::with_capacity(ngeom),
+        geom_condim: Vec::with_capacity(ngeom),
+        geom_priority: Vec::with_capacity(ngeom),
+        geom_friction: Vec::with_capacity(ngeom),
+        geom_solmix: Vec::with_capacity(ngeom),
+        geom_solref: Vec::with_capacity(ngeom),
+        geom_solimp: Vec::with_capacity(ngeom),
+        geom_margin: Vec::with_capacity(ngeom),
+        geom_gap: Vec::with_capacity(ngeom),
+        geom_rbound: Vec::with_capacity(ngeom),
         actuator_name: Vec::new(),
         actuator_trnid: Vec::new(),
         actuator_gear: Vec::new(),
@@ -396,6 +412,9 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             m.jnt_stiffness.push(j.stiffness);
             m.jnt_limited.push(limited);
             m.jnt_range.push(range);
+            m.jnt_margin.push(0.0);
+            m.jnt_solref.push(SOLREF);
+            m.jnt_solimp.push(SOLIMP);
             m.qpos0.push(qref);
             m.qpos_spring.push(springref);
             m.dof_bodyid.push(i);
@@ -403,6 +422,9 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             m.dof_parentid.push(last);
             m.dof_damping.push(j.damping);
             m.dof_armature.push(j.armature);
+            m.dof_frictionloss.push(0.0);
+            m.dof_solref.push(SOLREF);
+            m.dof_solimp.push(SOLIMP);
             last = Some(dofadr);
             dofadr += 1;
         }
@@ -419,6 +441,15 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             m.geom_quat.push(cg.quat);
             m.geom_contype.push(g.contype as u32);
             m.geom_conaffinity.push(g.conaffinity as u32);
+            m.geom_condim.push(3);
+            m.geom_priority.push(0);
+            m.geom_friction.push([1.0, 0.005, 0.0001]);
+            m.geom_solmix.push(1.0);
+            m.geom_solref.push(SOLREF);
+            m.geom_solimp.push(SOLIMP);
+            m.geom_margin.push(0.0);
+            m.geom_gap.push(0.0);
+            m.geom_rbound.push(0.0);
         }
     }
 

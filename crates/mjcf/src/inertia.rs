@@ -24,6 +24,7 @@ pub fn geom_volume(kind: GeomType, size: &[f64; 3]) -> f64 {
         }
         GeomType::Ellipsoid => 4.0 * PI * size[0] * size[1] * size[2] / 3.0,
         GeomType::Box => size[0] * size[1] * size[2] * 8.0,
+        GeomType::Plane => 0.0,
     }
 }
 
@@ -69,6 +70,7 @@ pub fn geom_inertia(kind: GeomType, size: &[f64; 3], mass: f64) -> [f64; 3] {
                 mass * (s00 + s11) / 3.0,
             ]
         }
+        GeomType::Plane => [0.0; 3],
     }
 }
 
@@ -79,6 +81,7 @@ pub(crate) fn size_count(kind: GeomType) -> usize {
         GeomType::Sphere => 1,
         GeomType::Capsule | GeomType::Cylinder => 2,
         GeomType::Ellipsoid | GeomType::Box => 3,
+        GeomType::Plane => 0,
     }
 }
 

@@ -138,6 +138,12 @@ impl Model {
             let name = &m.jnt_name[j];
             match m.jnt_type[j] {
                 JointType::Hinge | JointType::Slide => {}
+                JointType::Free | JointType::Ball => {
+                    return Err(PhysicsError::Unsupported(format!(
+                        "joint {j} ({name:?}) is a {} joint: only hinge and slide joints are simulated yet",
+                        m.jnt_type[j].as_str()
+                    )))
+                }
             }
             if m.jnt_qposadr[j] != j || m.jnt_dofadr[j] != j {
                 return Err(invalid(format!(

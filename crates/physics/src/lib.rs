@@ -83,5 +83,7 @@ pub use check::PhysicsError;
 pub use consts::Consts;
 pub use data::{Block, Data};
 pub use forward::{forward, step};
-pub use model::{GeomType, Integrator, JointType, Model, Opt};
+pub use model::{
+    disable, Cone, GeomType, Integrator, JointType, Model, Opt, Solver, SOLIMP, SOLREF,
+};
 pub use real::{F32x16, F64x8, Real};

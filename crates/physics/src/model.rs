@@ -12,9 +12,23 @@
 //!   (`body_ipos`, `body_iquat`, `jnt_pos`, `jnt_axis`).
 //! - The model is always `f64`; the batched `Data` may run in `f32`.
 
-/// Joint types (`mjtJoint`). Only the 1-dof joints are supported so far.
+/// MuJoCo's default `solref` (`mj_defaultSolRefImp`): time constant 0.02 s,
+/// damping ratio 1.
+pub const SOLREF: [f64; 2] = [0.02, 1.0];
+/// MuJoCo's default `solimp`: dmin 0.9, dmax 0.95, width 0.001, midpoint
+/// 0.5, power 2.
+pub const SOLIMP: [f64; 5] = [0.9, 0.95, 0.001, 0.5, 2.0];
+
+/// Joint types (`mjtJoint`), in MuJoCo's order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JointType {
+    /// `mjJNT_FREE`: 3 translations then a rotation; qpos = position (3) and
+    /// unit quaternion (4), world frame; qvel = linear velocity (3, world
+    /// frame) and angular velocity (3, body frame).
+    Free,
+    /// `mjJNT_BALL`: a rotation about `jnt_pos`; qpos = unit quaternion (4)
+    /// relative to the parent frame, qvel = angular velocity (3, body frame).
+    Ball,
     /// `mjJNT_SLIDE`: translation along `jnt_axis`.
     Slide,
     /// `mjJNT_HINGE`: rotation about `jnt_axis` through `jnt_pos`.
@@ -22,26 +36,110 @@ pub enum JointType {
 }
 
 impl JointType {
-    /// MJCF spelling (`"slide"`, `"hinge"`).
+    /// MJCF spelling (`"free"`, `"ball"`, `"slide"`, `"hinge"`).
     pub fn as_str(self) -> &'static str {
         match self {
+            JointType::Free => "free",
+            JointType::Ball => "ball",
             JointType::Slide => "slide",
             JointType::Hinge => "hinge",
         }
     }
+
+    /// Number of position coordinates (`qpos` entries): 7, 4, 1, 1.
+    pub fn nq(self) -> usize {
+        match self {
+            JointType::Free => 7,
+            JointType::Ball => 4,
+            _ => 1,
+        }
+    }
+
+    /// Number of degrees of freedom (`qvel` entries): 6, 3, 1, 1.
+    pub fn nv(self) -> usize {
+        match self {
+            JointType::Free => 6,
+            JointType::Ball => 3,
+            _ => 1,
+        }
+    }
 }
 
-/// Numerical integrator (`mjtIntegrator`). Only Euler is supported so far.
+/// Numerical integrator (`mjtIntegrator`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Integrator {
     /// `mjINT_EULER`: semi-implicit Euler, with implicit damping when
     /// `eulerdamp` is enabled.
     Euler,
+    /// `mjINT_RK4`: fourth-order Runge-Kutta over the whole forward dynamics.
+    Rk4,
 }
 
-/// Geom shapes (`mjtGeom`) the compiler accepts for inertia computation.
+impl Integrator {
+    /// MJCF spelling (`"Euler"`, `"RK4"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Integrator::Euler => "Euler",
+            Integrator::Rk4 => "RK4",
+        }
+    }
+}
+
+/// Friction cone type (`mjtCone`); only matters for contacts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cone {
+    /// `mjCONE_PYRAMIDAL` (MuJoCo's default).
+    Pyramidal,
+    /// `mjCONE_ELLIPTIC`.
+    Elliptic,
+}
+
+/// Constraint solver (`mjtSolver`). horde implements MuJoCo's default,
+/// Newton; the compiler refuses PGS and CG.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Solver {
+    /// `mjSOL_NEWTON`: the primal Newton method with exact line search.
+    Newton,
+}
+
+/// `mjtDisableBit`: bits of [`Opt::disableflags`] (MuJoCo's values).
+pub mod disable {
+    /// mjDSBL_CONSTRAINT: the whole constraint solver.
+    pub const CONSTRAINT: u32 = 1 << 0;
+    /// mjDSBL_EQUALITY: equality constraints.
+    pub const EQUALITY: u32 = 1 << 1;
+    /// mjDSBL_FRICTIONLOSS: dof friction loss constraints.
+    pub const FRICTIONLOSS: u32 = 1 << 2;
+    /// mjDSBL_LIMIT: joint limit constraints.
+    pub const LIMIT: u32 = 1 << 3;
+    /// mjDSBL_CONTACT: contact constraints.
+    pub const CONTACT: u32 = 1 << 4;
+    /// mjDSBL_SPRING: passive spring forces.
+    pub const SPRING: u32 = 1 << 5;
+    /// mjDSBL_DAMPER: passive damping forces.
+    pub const DAMPER: u32 = 1 << 6;
+    /// mjDSBL_GRAVITY: gravity.
+    pub const GRAVITY: u32 = 1 << 7;
+    /// mjDSBL_CLAMPCTRL: clamping of ctrl to ctrlrange.
+    pub const CLAMPCTRL: u32 = 1 << 8;
+    /// mjDSBL_WARMSTART: warm start of the constraint solver.
+    pub const WARMSTART: u32 = 1 << 9;
+    /// mjDSBL_FILTERPARENT: parent-child collision filtering.
+    pub const FILTERPARENT: u32 = 1 << 10;
+    /// mjDSBL_ACTUATION: actuator forces.
+    pub const ACTUATION: u32 = 1 << 11;
+    /// mjDSBL_REFSAFE: the `solref[0] >= 2 timestep` safety clamp.
+    pub const REFSAFE: u32 = 1 << 12;
+    /// mjDSBL_ISLAND: constraint island discovery (one solve per island).
+    pub const ISLAND: u32 = 1 << 18;
+}
+
+/// Geom shapes (`mjtGeom`) the compiler accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GeomType {
+    /// An infinite plane (z = 0 of its frame); size = (half-x, half-y,
+    /// grid spacing), for rendering only. No mass.
+    Plane,
     Sphere,
     Capsule,
     Ellipsoid,
@@ -53,6 +151,7 @@ impl GeomType {
     /// MJCF spelling.
     pub fn as_str(self) -> &'static str {
         match self {
+            GeomType::Plane => "plane",
             GeomType::Sphere => "sphere",
             GeomType::Capsule => "capsule",
             GeomType::Ellipsoid => "ellipsoid",
@@ -72,8 +171,32 @@ pub struct Opt {
     /// integrator: the integrator (MuJoCo default Euler).
     pub integrator: Integrator,
     /// eulerdamp: integrate dof damping implicitly in the Euler step
-    /// (MuJoCo's `mjENBL`/`mjDSBL_EULERDAMP` flag, enabled by default).
+    /// (MuJoCo's `mjDSBL_EULERDAMP` flag cleared; enabled by default).
     pub eulerdamp: bool,
+    /// cone: friction cone type (MuJoCo default pyramidal).
+    pub cone: Cone,
+    /// solver: constraint solver (MuJoCo default Newton).
+    pub solver: Solver,
+    /// iterations: maximum solver iterations (MuJoCo default 100).
+    pub iterations: usize,
+    /// tolerance: solver tolerance on the scaled improvement and gradient
+    /// (MuJoCo default 1e-8).
+    pub tolerance: f64,
+    /// ls_iterations: maximum line-search evaluations per solver iteration
+    /// (MuJoCo default 50).
+    pub ls_iterations: usize,
+    /// ls_tolerance: line-search tolerance, relative to `tolerance`
+    /// (MuJoCo default 0.01).
+    pub ls_tolerance: f64,
+    /// impratio: ratio of frictional to normal constraint impedance
+    /// (MuJoCo default 1).
+    pub impratio: f64,
+    /// o_margin: contact margin override (used with the override enable
+    /// flag only; MuJoCo default 0).
+    pub o_margin: f64,
+    /// disableflags: MuJoCo's `mjtDisableBit` bits (see [`disable`]);
+    /// `eulerdamp` is kept in its own field.
+    pub disableflags: u32,
 }
 
 impl Default for Opt {
@@ -83,7 +206,23 @@ impl Default for Opt {
             gravity: [0.0, 0.0, -9.81],
             integrator: Integrator::Euler,
             eulerdamp: true,
+            cone: Cone::Pyramidal,
+            solver: Solver::Newton,
+            iterations: 100,
+            tolerance: 1e-8,
+            ls_iterations: 50,
+            ls_tolerance: 0.01,
+            impratio: 1.0,
+            o_margin: 0.0,
+            disableflags: 0,
         }
+    }
+}
+
+impl Opt {
+    /// Whether `mjDSBL_*` bit `flag` is set in `disableflags`.
+    pub fn disabled(&self, flag: u32) -> bool {
+        self.disableflags & flag != 0
     }
 }
 
@@ -159,11 +298,23 @@ pub struct Model {
     pub jnt_axis: Vec<[f64; 3]>,
     /// jnt_stiffness: joint stiffness (spring force `-stiffness*(q - qpos_spring)`).
     pub jnt_stiffness: Vec<f64>,
-    /// jnt_limited: whether the joint has limits (parsed and stored; limit
-    /// constraints are not simulated yet, see `Model::check_supported`).
+    /// jnt_limited: whether the joint has limits (a limit constraint row on
+    /// each side that is within `jnt_margin`).
     pub jnt_limited: Vec<bool>,
-    /// jnt_range: joint limits `[lo, hi]` (in radians for hinges).
+    /// jnt_range: joint limits `[lo, hi]` (in radians for hinges; for a
+    /// ball joint the largest rotation angle is `max(lo, hi)`).
     pub jnt_range: Vec<[f64; 2]>,
+    /// jnt_margin: a limit row becomes active within this distance of the
+    /// limit (MJCF `margin`, default 0).
+    pub jnt_margin: Vec<f64>,
+    /// jnt_solref: limit constraint reference `(timeconst, dampratio)`, or
+    /// `(-stiffness, -damping)` when negative (MJCF `solreflimit`, default
+    /// `0.02 1`).
+    pub jnt_solref: Vec<[f64; 2]>,
+    /// jnt_solimp: limit constraint impedance `(dmin, dmax, width,
+    /// midpoint, power)` (MJCF `solimplimit`, default `0.9 0.95 0.001 0.5
+    /// 2`).
+    pub jnt_solimp: Vec<[f64; 5]>,
 
     // ---- generalized coordinates (nq) ----
     /// qpos0: reference configuration (`qpos` of a fresh `Data`).
@@ -182,6 +333,15 @@ pub struct Model {
     pub dof_damping: Vec<f64>,
     /// dof_armature: armature inertia added to the diagonal of M.
     pub dof_armature: Vec<f64>,
+    /// dof_frictionloss: dry friction force of each dof (a friction loss
+    /// constraint row when > 0; MJCF joint `frictionloss`, default 0).
+    pub dof_frictionloss: Vec<f64>,
+    /// dof_solref: friction loss constraint reference (MJCF joint
+    /// `solreffriction`, default `0.02 1`).
+    pub dof_solref: Vec<[f64; 2]>,
+    /// dof_solimp: friction loss constraint impedance (MJCF joint
+    /// `solimpfriction`, default `0.9 0.95 0.001 0.5 2`).
+    pub dof_solimp: Vec<[f64; 5]>,
 
     // ---- geoms (ngeom) ----
     /// geom_name: name of each geom (empty if unnamed).
@@ -197,11 +357,35 @@ pub struct Model {
     pub geom_pos: Vec<[f64; 3]>,
     /// geom_quat: orientation in the body frame.
     pub geom_quat: Vec<[f64; 4]>,
-    /// geom_contype: contact type bitmask (must be 0 for now: contacts are
-    /// not simulated).
+    /// geom_contype: contact type bitmask (two geoms can collide when
+    /// `contype_a & conaffinity_b` or `contype_b & conaffinity_a` is
+    /// non-zero; contacts are not simulated yet, see
+    /// `Model::check_supported`).
     pub geom_contype: Vec<u32>,
-    /// geom_conaffinity: contact affinity bitmask (must be 0 for now).
+    /// geom_conaffinity: contact affinity bitmask.
     pub geom_conaffinity: Vec<u32>,
+    /// geom_condim: contact dimensionality (1, 3, 4 or 6; default 3).
+    pub geom_condim: Vec<u32>,
+    /// geom_priority: contact parameter mixing priority (default 0).
+    pub geom_priority: Vec<i32>,
+    /// geom_friction: sliding, torsional, rolling friction (default `1
+    /// 0.005 0.0001`).
+    pub geom_friction: Vec<[f64; 3]>,
+    /// geom_solmix: solver parameter mixing weight (default 1).
+    pub geom_solmix: Vec<f64>,
+    /// geom_solref: contact constraint reference (default `0.02 1`).
+    pub geom_solref: Vec<[f64; 2]>,
+    /// geom_solimp: contact constraint impedance (default `0.9 0.95 0.001
+    /// 0.5 2`).
+    pub geom_solimp: Vec<[f64; 5]>,
+    /// geom_margin: contact detection distance (default 0).
+    pub geom_margin: Vec<f64>,
+    /// geom_gap: contacts within `margin - gap` are not active rows
+    /// (default 0).
+    pub geom_gap: Vec<f64>,
+    /// geom_rbound: radius of the bounding sphere about `geom_pos` (0 for
+    /// planes: infinite).
+    pub geom_rbound: Vec<f64>,
 
     // ---- actuators (nu), motors only ----
     /// actuator_name: name of each actuator (empty if unnamed).

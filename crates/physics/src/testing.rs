@@ -4,7 +4,7 @@
 //! `static` section of the MuJoCo conformance fixtures.
 #![allow(missing_docs)]
 
-use crate::model::{GeomType, JointType, Model, Opt};
+use crate::model::{GeomType, JointType, Model, Opt, SOLIMP, SOLREF};
 use serde_json::Value;
 
 pub struct JointSpec {
@@ -64,6 +64,9 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
         jnt_stiffness: vec![],
         jnt_limited: vec![],
         jnt_range: vec![],
+        jnt_margin: vec![],
+        jnt_solref: vec![],
+        jnt_solimp: vec![],
         qpos0: vec![],
         qpos_spring: vec![],
         dof_bodyid: vec![],
@@ -71,6 +74,9 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
         dof_parentid: vec![],
         dof_damping: vec![],
         dof_armature: vec![],
+        dof_frictionloss: vec![],
+        dof_solref: vec![],
+        dof_solimp: vec![],
         geom_name: vec![],
         geom_type: vec![],
         geom_bodyid: vec![],
@@ -79,6 +85,15 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
         geom_quat: vec![],
         geom_contype: vec![],
         geom_conaffinity: vec![],
+        geom_condim: vec![],
+        geom_priority: vec![],
+        geom_friction: vec![],
+        geom_solmix: vec![],
+        geom_solref: vec![],
+        geom_solimp: vec![],
+        geom_margin: vec![],
+        geom_gap: vec![],
+        geom_rbound: vec![],
         actuator_name: vec![String::new(); acts.len()],
         actuator_trnid: acts.iter().map(|a| a.0).collect(),
         actuator_gear: acts.iter().map(|a| a.1).collect(),
@@ -136,6 +151,9 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
             m.jnt_stiffness.push(j.stiffness);
             m.jnt_limited.push(false);
             m.jnt_range.push([0.0, 0.0]);
+            m.jnt_margin.push(0.0);
+            m.jnt_solref.push(SOLREF);
+            m.jnt_solimp.push(SOLIMP);
             m.qpos0.push(0.0);
             m.qpos_spring.push(0.0);
             m.dof_bodyid.push(i);
@@ -143,6 +161,9 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
             m.dof_parentid.push(parent_dof);
             m.dof_damping.push(j.damping);
             m.dof_armature.push(j.armature);
+            m.dof_frictionloss.push(0.0);
+            m.dof_solref.push(SOLREF);
+            m.dof_solimp.push(SOLIMP);
             parent_dof = Some(id);
             m.njnt += 1;
             m.nv += 1;
@@ -158,6 +179,15 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
         m.geom_quat.push([1.0, 0.0, 0.0, 0.0]);
         m.geom_contype.push(0);
         m.geom_conaffinity.push(0);
+        m.geom_condim.push(3);
+        m.geom_priority.push(0);
+        m.geom_friction.push([1.0, 0.005, 0.0001]);
+        m.geom_solmix.push(1.0);
+        m.geom_solref.push(SOLREF);
+        m.geom_solimp.push(SOLIMP);
+        m.geom_margin.push(0.0);
+        m.geom_gap.push(0.0);
+        m.geom_rbound.push(0.1);
         m.ngeom += 1;
     }
     m
@@ -265,6 +295,7 @@ pub fn from_fixture(f: &Value) -> Model {
         gravity: arr(&f["gravity"]),
         integrator: crate::model::Integrator::Euler,
         eulerdamp: f["eulerdamp"].as_bool().unwrap(),
+        ..Opt::default()
     };
     build(bodies, acts, opt)
 }
