@@ -10,7 +10,7 @@ use crate::math::{
     MJ_MINVAL, MJ_PI,
 };
 use crate::reader::{Ctx, Spec, Src, Tri};
-use horde_physics::{GeomType, Integrator, JointType, Model, Opt, SOLIMP, SOLREF};
+use horde_physics::{GeomType, JointType, Model};
 use std::collections::HashMap;
 
 type Result<T> = std::result::Result<T, MjcfError>;
@@ -84,21 +84,31 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         "actuator",
     )?;
 
+    for g in &spec.geoms {
+        if let Some((name, at)) = &g.material {
+            if !spec.materials.contains(name) {
+                return Err(ctx.err(
+                    ErrorKind::MissingReference,
+                    *at,
+                    g.src.tag,
+                    Some("material"),
+                    format!("material {name:?} not found among the <asset> materials"),
+                ));
+            }
+        }
+    }
+
+    let nq: usize = spec.joints.iter().map(|j| j.jtype.nq()).sum();
+    let nv: usize = spec.joints.iter().map(|j| j.jtype.nv()).sum();
     let mut m = Model {
         name: spec.model.clone(),
-        nq: njnt,
-        nv: njnt,
+        nq,
+        nv,
         nu: spec.motors.len(),
         nbody,
         njnt,
         ngeom,
-        opt: Opt {
-            timestep: spec.option.timestep,
-            gravity: spec.option.gravity,
-            integrator: Integrator::Euler,
-            eulerdamp: spec.option.eulerdamp,
-            ..Opt::default()
-        },
+        opt: spec.option.clone(),
         body_name: Vec::with_capacity(nbody),
         body_parentid: Vec::with_capacity(nbody),
         body_rootid: Vec::with_capacity(nbody),
@@ -126,16 +136,16 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         jnt_margin: Vec::with_capacity(njnt),
         jnt_solref: Vec::with_capacity(njnt),
         jnt_solimp: Vec::with_capacity(njnt),
-        qpos0: Vec::with_capacity(njnt),
-        qpos_spring: Vec::with_capacity(njnt),
-        dof_bodyid: Vec::with_capacity(njnt),
-        dof_jntid: Vec::with_capacity(njnt),
-        dof_parentid: Vec::with_capacity(njnt),
-        dof_damping: Vec::with_capacity(njnt),
-        dof_armature: Vec::with_capacity(njnt),
-        dof_frictionloss: Vec::with_capacity(njnt),
-        dof_solref: Vec::with_capacity(njnt),
-        dof_solimp: Vec::with_capacity(njnt),
+        qpos0: Vec::with_capacity(nq),
+        qpos_spring: Vec::with_capacity(nq),
+        dof_bodyid: Vec::with_capacity(nv),
+        dof_jntid: Vec::with_capacity(nv),
+        dof_parentid: Vec::with_capacity(nv),
+        dof_damping: Vec::with_capacity(nv),
+        dof_armature: Vec::with_capacity(nv),
+        dof_frictionloss: Vec::with_capacity(nv),
+        dof_solref: Vec::with_capacity(nv),
+        dof_solimp: Vec::with_capacity(nv),
         geom_name: Vec::with_capacity(ngeom),
         geom_type: Vec::with_capacity(ngeom),
         geom_bodyid: Vec::with_capacity(ngeom),
@@ -164,6 +174,7 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
     let mut weldid = vec![0usize; nbody];
     let mut lastdof: Vec<Option<usize>> = vec![None; nbody];
     let mut dofadr = 0usize;
+    let mut qposadr = 0usize;
 
     for (i, b) in spec.bodies.iter().enumerate() {
         // ---- body frame ----
@@ -217,21 +228,15 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         let mut bgeoms: Vec<(usize, Geom)> = Vec::with_capacity(b.geoms.len());
         for &gid in &b.geoms {
             let g = &spec.geoms[gid];
-            if g.contype != 0 || g.conaffinity != 0 {
-                let attr = if g.contype != 0 {
-                    "contype"
-                } else {
-                    "conaffinity"
-                };
+            // MuJoCo: "plane only allowed in static bodies" (mocap bodies,
+            // the other exception, are not supported)
+            if g.gtype == GeomType::Plane && weldid[i] != 0 {
                 return Err(ctx.src_err(
-                    ErrorKind::Unsupported,
+                    ErrorKind::Invalid,
                     g.src,
-                    Some(attr),
-                    format!(
-                        "contact-enabled geoms (contype={}, conaffinity={}) are not supported \
-                         yet; set contype=\"0\" conaffinity=\"0\"",
-                        g.contype, g.conaffinity
-                    ),
+                    Some("type"),
+                    "plane geoms are only allowed in static bodies (the world body or bodies \
+                     welded to it)",
                 ));
             }
             let infer = i > 0
@@ -308,30 +313,81 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             }
         };
 
-        if i > 0
-            && (inertia[0] + inertia[1] < inertia[2]
+        if i > 0 {
+            mass = mass.max(c.boundmass);
+            for x in &mut inertia {
+                *x = x.max(c.boundinertia);
+            }
+            if mass < 0.0 || inertia.iter().any(|&x| x < 0.0) {
+                return Err(ctx.src_err(
+                    ErrorKind::Invalid,
+                    b.inertial.as_ref().map_or(b.src, |inr| inr.src),
+                    None,
+                    "mass and inertia cannot be negative",
+                ));
+            }
+            if inertia[0] + inertia[1] < inertia[2]
                 || inertia[0] + inertia[2] < inertia[1]
-                || inertia[1] + inertia[2] < inertia[0])
-        {
-            return Err(ctx.src_err(
-                ErrorKind::Invalid,
-                b.inertial.as_ref().map_or(b.src, |inr| inr.src),
-                None,
-                format!(
-                    "inertia must satisfy A + B >= C (principal moments {inertia:?}); \
-                     balanceinertia is not supported yet"
-                ),
-            ));
+                || inertia[1] + inertia[2] < inertia[0]
+            {
+                if c.balanceinertia {
+                    let mean = (inertia[0] + inertia[1] + inertia[2]) / 3.0;
+                    inertia = [mean; 3];
+                } else {
+                    return Err(ctx.src_err(
+                        ErrorKind::Invalid,
+                        b.inertial.as_ref().map_or(b.src, |inr| inr.src),
+                        None,
+                        format!(
+                            "inertia must satisfy A + B >= C (principal moments {inertia:?}); \
+                             use balanceinertia to fix"
+                        ),
+                    ));
+                }
+            }
         }
 
         // ---- joints ----
-        if b.joints.len() > 6 {
+        let bdofs: usize = b.joints.iter().map(|&j| spec.joints[j].jtype.nv()).sum();
+        if bdofs > 6 {
             return Err(ctx.src_err(
                 ErrorKind::Invalid,
                 b.src,
                 None,
                 format!("more than 6 dofs in body {:?}", b.name),
             ));
+        }
+        let mut hasball = false;
+        for &jid in &b.joints {
+            let j = &spec.joints[jid];
+            if hasball && matches!(j.jtype, JointType::Ball | JointType::Hinge) {
+                return Err(ctx.src_err(
+                    ErrorKind::Invalid,
+                    j.src,
+                    Some("type"),
+                    format!("ball followed by rotation in body {:?}", b.name),
+                ));
+            }
+            hasball |= j.jtype == JointType::Ball;
+            if j.jtype == JointType::Free {
+                if b.joints.len() > 1 {
+                    return Err(ctx.src_err(
+                        ErrorKind::Invalid,
+                        j.src,
+                        None,
+                        "a free joint can only appear by itself (no other joints in its body)",
+                    ));
+                }
+                if b.parent != 0 {
+                    return Err(ctx.src_err(
+                        ErrorKind::Invalid,
+                        j.src,
+                        None,
+                        "a free joint can only be used on top level (in a child of the world \
+                         body)",
+                    ));
+                }
+            }
         }
         let parent = if i == 0 { 0 } else { b.parent };
         let rootid = if i == 0 || b.parent == 0 {
@@ -346,7 +402,7 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         m.body_weldid.push(weldid[i]);
         m.body_jntnum.push(b.joints.len());
         m.body_jntadr.push(m.jnt_type.len());
-        m.body_dofnum.push(b.joints.len());
+        m.body_dofnum.push(bdofs);
         m.body_dofadr.push(dofadr);
         m.body_pos.push(pos);
         m.body_quat.push(quat);
@@ -357,20 +413,26 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
 
         for &jid in &b.joints {
             let j = &spec.joints[jid];
+            let jt = j.jtype;
             let mut range = j.range;
-            if j.limited == Tri::Auto && !c.autolimits && range != [0.0, 0.0] {
-                return Err(ctx.src_err(
-                    ErrorKind::Invalid,
-                    j.src,
-                    Some("range"),
-                    "joint has `range` but not `limited`; set the autolimits=\"true\" compiler \
-                     option, specify `limited` explicitly (\"true\" or \"false\"), or remove \
-                     the `range` attribute",
-                ));
-            }
-            let limited = j.limited == Tri::True || (j.limited == Tri::Auto && range[0] < range[1]);
+            // free joints cannot be limited: MuJoCo sets limited="false"
+            let limited = if jt == JointType::Free {
+                false
+            } else {
+                if j.limited == Tri::Auto && !c.autolimits && range != [0.0, 0.0] {
+                    return Err(ctx.src_err(
+                        ErrorKind::Invalid,
+                        j.src,
+                        Some("range"),
+                        "joint has `range` but not `limited`; set the autolimits=\"true\" \
+                         compiler option, specify `limited` explicitly (\"true\" or \"false\"), \
+                         or remove the `range` attribute",
+                    ));
+                }
+                j.limited == Tri::True || (j.limited == Tri::Auto && range[0] < range[1])
+            };
             if limited {
-                if range[0] >= range[1] {
+                if jt != JointType::Ball && range[0] >= range[1] {
                     return Err(ctx.src_err(
                         ErrorKind::Invalid,
                         j.src,
@@ -378,7 +440,15 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
                         format!("range[0] should be smaller than range[1], got {range:?}"),
                     ));
                 }
-                if c.degree && j.jtype == JointType::Hinge {
+                if jt == JointType::Ball && range[0] != 0.0 {
+                    return Err(ctx.src_err(
+                        ErrorKind::Invalid,
+                        j.src,
+                        Some("range"),
+                        format!("range[0] should be 0 in a ball joint, got {range:?}"),
+                    ));
+                }
+                if c.degree && matches!(jt, JointType::Hinge | JointType::Ball) {
                     if range[0] != 0.0 {
                         range[0] *= MJ_PI / 180.0;
                     }
@@ -387,7 +457,12 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
                     }
                 }
             }
-            let mut axis = j.axis;
+            // free and ball joints: axis (0, 0, 1); free joints: pos 0
+            let mut axis = if matches!(jt, JointType::Free | JointType::Ball) {
+                [0.0, 0.0, 1.0]
+            } else {
+                j.axis
+            };
             if normvec(&mut axis) < MJ_EPS {
                 return Err(ctx.src_err(
                     ErrorKind::Invalid,
@@ -396,37 +471,60 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
                     format!("axis too small in joint (axis {:?})", j.axis),
                 ));
             }
-            let (mut qref, mut springref) = (j.ref_, j.springref);
-            if j.jtype == JointType::Hinge && c.degree {
-                qref *= MJ_PI / 180.0;
-                springref *= MJ_PI / 180.0;
-            }
+            let jpos = if jt == JointType::Free {
+                [0.0; 3]
+            } else {
+                j.pos
+            };
             let id = m.jnt_type.len();
             m.jnt_name.push(j.name.clone());
-            m.jnt_type.push(j.jtype);
+            m.jnt_type.push(jt);
             m.jnt_bodyid.push(i);
-            m.jnt_qposadr.push(id);
+            m.jnt_qposadr.push(qposadr);
             m.jnt_dofadr.push(dofadr);
-            m.jnt_pos.push(j.pos);
+            m.jnt_pos.push(jpos);
             m.jnt_axis.push(axis);
             m.jnt_stiffness.push(j.stiffness);
             m.jnt_limited.push(limited);
             m.jnt_range.push(range);
-            m.jnt_margin.push(0.0);
-            m.jnt_solref.push(SOLREF);
-            m.jnt_solimp.push(SOLIMP);
-            m.qpos0.push(qref);
-            m.qpos_spring.push(springref);
-            m.dof_bodyid.push(i);
-            m.dof_jntid.push(id);
-            m.dof_parentid.push(last);
-            m.dof_damping.push(j.damping);
-            m.dof_armature.push(j.armature);
-            m.dof_frictionloss.push(0.0);
-            m.dof_solref.push(SOLREF);
-            m.dof_solimp.push(SOLIMP);
-            last = Some(dofadr);
-            dofadr += 1;
+            m.jnt_margin.push(j.margin);
+            m.jnt_solref.push(j.solref_limit);
+            m.jnt_solimp.push(j.solimp_limit);
+            match jt {
+                // the body's own frame, compiled (normalised, resolved)
+                JointType::Free => {
+                    m.qpos0.extend_from_slice(&pos);
+                    m.qpos0.extend_from_slice(&quat);
+                    m.qpos_spring.extend_from_slice(&pos);
+                    m.qpos_spring.extend_from_slice(&quat);
+                }
+                JointType::Ball => {
+                    m.qpos0.extend_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+                    m.qpos_spring.extend_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+                }
+                JointType::Slide | JointType::Hinge => {
+                    let (mut qref, mut springref) = (j.ref_, j.springref);
+                    if jt == JointType::Hinge && c.degree {
+                        qref *= MJ_PI / 180.0;
+                        springref *= MJ_PI / 180.0;
+                    }
+                    m.qpos0.push(qref);
+                    m.qpos_spring.push(springref);
+                }
+            }
+            qposadr += jt.nq();
+            for _ in 0..jt.nv() {
+                m.dof_bodyid.push(i);
+                m.dof_jntid.push(id);
+                m.dof_parentid.push(last);
+                m.dof_damping.push(j.damping);
+                m.dof_armature.push(j.armature);
+                m.dof_frictionloss.push(j.frictionloss);
+                m.dof_solref.push(j.solref_friction);
+                m.dof_solimp.push(j.solimp_friction);
+                last = Some(dofadr);
+                dofadr += 1;
+            }
         }
         lastdof[i] = last;
 
@@ -441,19 +539,22 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             m.geom_quat.push(cg.quat);
             m.geom_contype.push(g.contype as u32);
             m.geom_conaffinity.push(g.conaffinity as u32);
-            m.geom_condim.push(3);
-            m.geom_priority.push(0);
-            m.geom_friction.push([1.0, 0.005, 0.0001]);
-            m.geom_solmix.push(1.0);
-            m.geom_solref.push(SOLREF);
-            m.geom_solimp.push(SOLIMP);
-            m.geom_margin.push(0.0);
-            m.geom_gap.push(0.0);
-            m.geom_rbound.push(0.0);
+            m.geom_condim.push(g.condim as u32);
+            m.geom_priority.push(g.priority as i32);
+            m.geom_friction.push(g.friction);
+            m.geom_solmix.push(g.solmix);
+            m.geom_solref.push(g.solref);
+            m.geom_solimp.push(g.solimp);
+            m.geom_margin.push(g.margin);
+            m.geom_gap.push(g.gap);
+            m.geom_rbound.push(rbound(g.gtype, &cg.size));
         }
     }
 
     check_moving_masses(ctx, spec, &m)?;
+    if c.settotalmass > 0.0 {
+        set_total_mass(&mut m, c.settotalmass);
+    }
 
     // ---- actuators ----
     let joint_ids: HashMap<&str, usize> = spec
@@ -510,6 +611,33 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
     Ok(m)
 }
 
+/// `mj_setTotalmass` (applied by MuJoCo's compiler after the whole model is
+/// built): every body's mass and principal moments times
+/// `max(MINVAL, total / max(MINVAL, current total))`.
+pub(crate) fn set_total_mass(m: &mut Model, total: f64) {
+    let current: f64 = m.body_mass.iter().skip(1).sum();
+    let scale = (total / current.max(MJ_MINVAL)).max(MJ_MINVAL);
+    for i in 1..m.nbody {
+        m.body_mass[i] *= scale;
+        for x in &mut m.body_inertia[i] {
+            *x *= scale;
+        }
+    }
+}
+
+/// `mjCGeom::GetRBound`: radius of the bounding sphere about the geom
+/// centre (0 for planes).
+pub(crate) fn rbound(t: GeomType, size: &[f64; 3]) -> f64 {
+    match t {
+        GeomType::Plane => 0.0,
+        GeomType::Sphere => size[0],
+        GeomType::Capsule => size[0] + size[1],
+        GeomType::Cylinder => (size[0] * size[0] + size[1] * size[1]).sqrt(),
+        GeomType::Ellipsoid => size[0].max(size[1]).max(size[2]),
+        GeomType::Box => (size[0] * size[0] + size[1] * size[1] + size[2] * size[2]).sqrt(),
+    }
+}
+
 /// `mjCGeom::Compile`: fromto frame, orientation, size checks, and (when
 /// `infer`) mass and inertia from density or mass.
 fn compile_geom(ctx: &Ctx, spec: &Spec, gid: usize, infer: bool) -> Result<Geom> {
@@ -563,6 +691,14 @@ fn compile_geom(ctx: &Ctx, spec: &Spec, gid: usize, infer: bool) -> Result<Geom>
         quat = orientation(ctx, g.src, alt, c.degree, &c.eulerseq)?;
     }
 
+    if g.gtype == GeomType::Plane && size[2] <= 0.0 {
+        return Err(ctx.src_err(
+            ErrorKind::Invalid,
+            g.src,
+            Some("size"),
+            format!("plane size 2 (grid spacing) must be positive (size {size:?})"),
+        ));
+    }
     for (k, s) in size.iter().enumerate().take(size_count(g.gtype)) {
         if *s <= 0.0 {
             return Err(ctx.src_err(

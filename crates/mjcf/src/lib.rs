@@ -93,14 +93,39 @@ pub use horde_physics::Model;
 
 use std::path::Path;
 
+/// An element the compiler accepted without effect on the compiled model
+/// (see "Accepted and ignored" in the crate docs).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Ignored {
+    /// The element's tag, e.g. `"asset"`, `"site"`, `"camera"`.
+    pub element: String,
+    /// 1-based line of the element.
+    pub line: u32,
+    /// What it is and why it has no effect (for an ignored section, with a
+    /// count of its children, e.g. `"... : 3 texture, 2 material"`).
+    pub what: String,
+}
+
+/// What compiling a model left out, for `horde model info`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Report {
+    /// The ignored elements, in document order.
+    pub ignored: Vec<Ignored>,
+}
+
 /// Compile the MJCF file at `path`. Error messages use the path as given.
 pub fn load_file(path: &Path) -> Result<Model, MjcfError> {
+    load_file_report(path).map(|(m, _)| m)
+}
+
+/// [`load_file`], also returning the [`Report`] of ignored elements.
+pub fn load_file_report(path: &Path) -> Result<(Model, Report), MjcfError> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| MjcfError::Io {
         file: name.clone(),
         source,
     })?;
-    load_str(&text, &name)
+    load_str_report(&text, &name)
 }
 
 /// Deepest element nesting horde accepts. roxmltree's tokenizer recurses
@@ -115,6 +140,11 @@ const STACK_PER_LEVEL: usize = if cfg!(debug_assertions) { 8192 } else { 2048 };
 
 /// Compile MJCF text; `filename` is only used in error messages.
 pub fn load_str(xml: &str, filename: &str) -> Result<Model, MjcfError> {
+    load_str_report(xml, filename).map(|(m, _)| m)
+}
+
+/// [`load_str`], also returning the [`Report`] of ignored elements.
+pub fn load_str_report(xml: &str, filename: &str) -> Result<(Model, Report), MjcfError> {
     let (depth, deepest) = nesting_depth(xml);
     if depth > MAX_NESTING_DEPTH {
         let (line, _) = error::line_col(xml, deepest.0);
@@ -177,8 +207,12 @@ pub fn load_str(xml: &str, filename: &str) -> Result<Model, MjcfError> {
         file: filename,
         text: xml,
     };
-    let spec = reader::read(&ctx, &doc)?;
-    compile::compile(&ctx, &spec)
+    let mut spec = reader::read(&ctx, &doc)?;
+    let model = compile::compile(&ctx, &spec)?;
+    let report = Report {
+        ignored: std::mem::take(&mut spec.ignored),
+    };
+    Ok((model, report))
 }
 
 /// Maximum element nesting depth of `xml`, and the byte offset and tag of

@@ -7,7 +7,8 @@
 
 use crate::error::{line_col, ErrorKind, MjcfError};
 use crate::math::Alt;
-use horde_physics::{GeomType, JointType};
+use crate::Ignored;
+use horde_physics::{Cone, GeomType, Integrator, JointType, Opt, SOLIMP, SOLREF};
 use roxmltree::{Attribute, Node};
 use std::collections::HashMap;
 
@@ -107,6 +108,11 @@ pub(crate) struct CompilerSpec {
     pub autolimits: bool,
     pub inertiafromgeom: Tri,
     pub eulerseq: [u8; 3],
+    /// `settotalmass`: applied when positive (MuJoCo's default -1).
+    pub settotalmass: f64,
+    pub boundmass: f64,
+    pub boundinertia: f64,
+    pub balanceinertia: bool,
 }
 
 impl Default for CompilerSpec {
@@ -116,24 +122,10 @@ impl Default for CompilerSpec {
             autolimits: true,
             inertiafromgeom: Tri::Auto,
             eulerseq: *b"xyz",
-        }
-    }
-}
-
-/// `<option>` settings.
-#[derive(Clone, Debug)]
-pub(crate) struct OptSpec {
-    pub timestep: f64,
-    pub gravity: [f64; 3],
-    pub eulerdamp: bool,
-}
-
-impl Default for OptSpec {
-    fn default() -> Self {
-        OptSpec {
-            timestep: 0.002,
-            gravity: [0.0, 0.0, -9.81],
-            eulerdamp: true,
+            settotalmass: -1.0,
+            boundmass: 0.0,
+            boundinertia: 0.0,
+            balanceinertia: false,
         }
     }
 }
@@ -152,6 +144,12 @@ pub(crate) struct JointSpec {
     pub ref_: f64,
     pub range: [f64; 2],
     pub limited: Tri,
+    pub margin: f64,
+    pub frictionloss: f64,
+    pub solref_limit: [f64; 2],
+    pub solimp_limit: [f64; 5],
+    pub solref_friction: [f64; 2],
+    pub solimp_friction: [f64; 5],
     pub src: Src,
 }
 
@@ -169,6 +167,12 @@ impl Default for JointSpec {
             ref_: 0.0,
             range: [0.0; 2],
             limited: Tri::Auto,
+            margin: 0.0,
+            frictionloss: 0.0,
+            solref_limit: SOLREF,
+            solimp_limit: SOLIMP,
+            solref_friction: SOLREF,
+            solimp_friction: SOLIMP,
             src: Src {
                 offset: 0,
                 tag: "joint",
@@ -184,6 +188,16 @@ pub(crate) struct GeomSpec {
     pub gtype: GeomType,
     pub contype: i64,
     pub conaffinity: i64,
+    pub condim: i64,
+    pub priority: i64,
+    pub friction: [f64; 3],
+    pub solmix: f64,
+    pub solref: [f64; 2],
+    pub solimp: [f64; 5],
+    pub margin: f64,
+    pub gap: f64,
+    /// `material`, with the attribute's offset (checked against the assets).
+    pub material: Option<(String, usize)>,
     pub group: i64,
     pub size: [f64; 3],
     /// `None` = MuJoCo's undefined (NaN) mass: use the density.
@@ -204,6 +218,15 @@ impl Default for GeomSpec {
             gtype: GeomType::Sphere,
             contype: 1,
             conaffinity: 1,
+            condim: 3,
+            priority: 0,
+            friction: [1.0, 0.005, 0.0001],
+            solmix: 1.0,
+            solref: SOLREF,
+            solimp: SOLIMP,
+            margin: 0.0,
+            gap: 0.0,
+            material: None,
             group: 0,
             size: [0.0; 3],
             mass: None,
@@ -282,11 +305,15 @@ pub(crate) struct BodySpec {
 pub(crate) struct Spec {
     pub model: String,
     pub compiler: CompilerSpec,
-    pub option: OptSpec,
+    pub option: Opt,
     pub bodies: Vec<BodySpec>,
     pub joints: Vec<JointSpec>,
     pub geoms: Vec<GeomSpec>,
     pub motors: Vec<MotorSpec>,
+    /// Names of the `<asset><material>`s (geoms' `material` must name one).
+    pub materials: Vec<String>,
+    /// Elements accepted without effect on the compiled model.
+    pub ignored: Vec<Ignored>,
 }
 
 /// One `<default>` class: the defaults of every element kind it can set.
@@ -306,6 +333,7 @@ fn tag(node: Node) -> &'static str {
         "joint" => "joint",
         "geom" => "geom",
         "motor" => "motor",
+        "freejoint" => "freejoint",
         "inertial" => "inertial",
         "worldbody" => "worldbody",
         _ => "element",
@@ -412,6 +440,21 @@ fn integer(ctx: &Ctx, node: Node, attr: &Attribute) -> Result<i64> {
             format!("expected an integer, got {:?}", attr.value()),
         )
     })
+}
+
+/// A contact bitmask (`contype`, `conaffinity`): a non-negative 32-bit
+/// integer.
+fn bitmask(ctx: &Ctx, node: Node, attr: &Attribute) -> Result<i64> {
+    let v = integer(ctx, node, attr)?;
+    if !(0..=i64::from(i32::MAX)).contains(&v) {
+        return Err(ctx.attr_err(
+            ErrorKind::Invalid,
+            node,
+            attr,
+            format!("expected a non-negative 31-bit bitmask, got {v}"),
+        ));
+    }
+    Ok(v)
 }
 
 /// One of `keywords` (exact match, as MuJoCo).
@@ -585,12 +628,6 @@ fn no_children(ctx: &Ctx, node: Node, unsupported: &[&str]) -> Result<()> {
 // --------------------------------------------------- element readers --
 
 const JOINT_UNSUPPORTED: &[&str] = &[
-    "solreflimit",
-    "solimplimit",
-    "solreffriction",
-    "solimpfriction",
-    "margin",
-    "frictionloss",
     "springdamper",
     "actuatorfrclimited",
     "actuatorfrcrange",
@@ -606,17 +643,11 @@ fn read_joint(ctx: &Ctx, node: Node, j: &mut JointSpec, in_default: bool) -> Res
             "name" => j.name = a.value().to_string(),
             "class" => {}
             "type" => {
-                j.jtype = match keyword(ctx, node, &a, &["hinge", "slide", "ball", "free"])? {
-                    "hinge" => JointType::Hinge,
+                j.jtype = match keyword(ctx, node, &a, &["free", "ball", "slide", "hinge"])? {
+                    "free" => JointType::Free,
+                    "ball" => JointType::Ball,
                     "slide" => JointType::Slide,
-                    other => {
-                        return Err(ctx.attr_err(
-                            ErrorKind::Unsupported,
-                            node,
-                            &a,
-                            format!("{other} joints are not supported yet (only hinge and slide)"),
-                        ))
-                    }
+                    _ => JointType::Hinge,
                 }
             }
             "pos" => j.pos = fixed(ctx, node, &a)?,
@@ -628,6 +659,12 @@ fn read_joint(ctx: &Ctx, node: Node, j: &mut JointSpec, in_default: bool) -> Res
             "ref" => j.ref_ = scalar(ctx, node, &a)?,
             "range" => j.range = fixed(ctx, node, &a)?,
             "limited" => j.limited = tri(ctx, node, &a)?,
+            "margin" => j.margin = scalar(ctx, node, &a)?,
+            "frictionloss" => j.frictionloss = scalar(ctx, node, &a)?,
+            "solreflimit" => overlay(ctx, node, &a, &mut j.solref_limit)?,
+            "solimplimit" => overlay(ctx, node, &a, &mut j.solimp_limit)?,
+            "solreffriction" => overlay(ctx, node, &a, &mut j.solref_friction)?,
+            "solimpfriction" => overlay(ctx, node, &a, &mut j.solimp_friction)?,
             // visualisation grouping only: validated and ignored
             "group" => {
                 integer(ctx, node, &a)?;
@@ -639,16 +676,38 @@ fn read_joint(ctx: &Ctx, node: Node, j: &mut JointSpec, in_default: bool) -> Res
     no_children(ctx, node, &[])
 }
 
+/// A `<freejoint>`: a free joint that, as in MuJoCo, takes nothing from the
+/// default classes (only `name`, `group` and `align` can be set).
+fn read_freejoint(ctx: &Ctx, node: Node) -> Result<JointSpec> {
+    let mut j = JointSpec {
+        jtype: JointType::Free,
+        src: src(node),
+        ..JointSpec::default()
+    };
+    for a in node.attributes() {
+        match a.name() {
+            "name" => j.name = a.value().to_string(),
+            "group" => {
+                integer(ctx, node, &a)?;
+            }
+            "align" => {
+                if tri(ctx, node, &a)? == Tri::True {
+                    return Err(ctx.attr_err(
+                        ErrorKind::Unsupported,
+                        node,
+                        &a,
+                        "free-joint alignment (align=\"true\") is not supported yet",
+                    ));
+                }
+            }
+            _ => return Err(unknown_attr(ctx, node, &a)),
+        }
+    }
+    no_children(ctx, node, &[])?;
+    Ok(j)
+}
+
 const GEOM_UNSUPPORTED: &[&str] = &[
-    "condim",
-    "priority",
-    "material",
-    "friction",
-    "solmix",
-    "solref",
-    "solimp",
-    "margin",
-    "gap",
     "surfacevel",
     "adhesion",
     "hfield",
@@ -685,6 +744,7 @@ fn read_geom(ctx: &Ctx, node: Node, g: &mut GeomSpec, in_default: bool) -> Resul
                         "sdf",
                     ],
                 )? {
+                    "plane" => GeomType::Plane,
                     "sphere" => GeomType::Sphere,
                     "capsule" => GeomType::Capsule,
                     "ellipsoid" => GeomType::Ellipsoid,
@@ -700,8 +760,40 @@ fn read_geom(ctx: &Ctx, node: Node, g: &mut GeomSpec, in_default: bool) -> Resul
                     }
                 }
             }
-            "contype" => g.contype = integer(ctx, node, &a)?,
-            "conaffinity" => g.conaffinity = integer(ctx, node, &a)?,
+            "contype" => g.contype = bitmask(ctx, node, &a)?,
+            "conaffinity" => g.conaffinity = bitmask(ctx, node, &a)?,
+            "condim" => {
+                let c = integer(ctx, node, &a)?;
+                if ![1, 3, 4, 6].contains(&c) {
+                    return Err(ctx.attr_err(
+                        ErrorKind::Invalid,
+                        node,
+                        &a,
+                        format!("invalid condim {c} in geom (must be 1, 3, 4 or 6)"),
+                    ));
+                }
+                g.condim = c;
+            }
+            "priority" => {
+                let p = integer(ctx, node, &a)?;
+                if i32::try_from(p).is_err() {
+                    return Err(ctx.attr_err(
+                        ErrorKind::BadValue,
+                        node,
+                        &a,
+                        format!("priority {p} does not fit a 32-bit integer"),
+                    ));
+                }
+                g.priority = p;
+            }
+            "friction" => overlay(ctx, node, &a, &mut g.friction)?,
+            "solmix" => g.solmix = scalar(ctx, node, &a)?,
+            "solref" => overlay(ctx, node, &a, &mut g.solref)?,
+            "solimp" => overlay(ctx, node, &a, &mut g.solimp)?,
+            "margin" => g.margin = scalar(ctx, node, &a)?,
+            "gap" => g.gap = scalar(ctx, node, &a)?,
+            // rendering only: the name must exist among the assets
+            "material" => g.material = Some((a.value().to_string(), a.range().start)),
             "group" => g.group = integer(ctx, node, &a)?,
             "size" => overlay(ctx, node, &a, &mut g.size)?,
             "mass" => {
@@ -867,12 +959,7 @@ fn read_inertial(ctx: &Ctx, node: Node) -> Result<InertialSpec> {
 
 fn read_compiler(ctx: &Ctx, node: Node, c: &mut CompilerSpec) -> Result<()> {
     const UNSUPPORTED: &[&str] = &[
-        "boundmass",
-        "boundinertia",
-        "settotalmass",
-        "balanceinertia",
         "strippath",
-        "coordinate",
         "fitaabb",
         "meshdir",
         "texturedir",
@@ -902,6 +989,21 @@ fn read_compiler(ctx: &Ctx, node: Node, c: &mut CompilerSpec) -> Result<()> {
                 }
                 c.eulerseq = [v[0], v[1], v[2]];
             }
+            "coordinate" => {
+                if keyword(ctx, node, &a, &["local", "global"])? == "global" {
+                    return Err(ctx.attr_err(
+                        ErrorKind::Invalid,
+                        node,
+                        &a,
+                        "global coordinates are no longer supported (MuJoCo 2.3.4 removed \
+                         them; load and save the model in MuJoCo 2.3.3 or older to convert it)",
+                    ));
+                }
+            }
+            "settotalmass" => c.settotalmass = scalar(ctx, node, &a)?,
+            "boundmass" => c.boundmass = scalar(ctx, node, &a)?,
+            "boundinertia" => c.boundinertia = scalar(ctx, node, &a)?,
+            "balanceinertia" => c.balanceinertia = boolean(ctx, node, &a)?,
             n if UNSUPPORTED.contains(&n) => return Err(unsupported_attr(ctx, node, &a)),
             _ => return Err(unknown_attr(ctx, node, &a)),
         }
@@ -909,27 +1011,51 @@ fn read_compiler(ctx: &Ctx, node: Node, c: &mut CompilerSpec) -> Result<()> {
     no_children(ctx, node, &["lengthrange"])
 }
 
-fn read_option(ctx: &Ctx, node: Node, o: &mut OptSpec) -> Result<()> {
+/// A non-negative integer attribute (solver iteration counts).
+fn count(ctx: &Ctx, node: Node, attr: &Attribute) -> Result<usize> {
+    let v = integer(ctx, node, attr)?;
+    usize::try_from(v).map_err(|_| {
+        ctx.attr_err(
+            ErrorKind::Invalid,
+            node,
+            attr,
+            format!("expected a non-negative integer, got {v}"),
+        )
+    })
+}
+
+/// An attribute horde accepts only at MuJoCo's default value `default`
+/// (a physical effect it does not simulate yet).
+fn only_default<const N: usize>(
+    ctx: &Ctx,
+    node: Node,
+    attr: &Attribute,
+    default: [f64; N],
+) -> Result<()> {
+    let v: [f64; N] = fixed(ctx, node, attr)?;
+    if v != default {
+        return Err(ctx.attr_err(
+            ErrorKind::Unsupported,
+            node,
+            attr,
+            format!(
+                "values other than MuJoCo's default {default:?} are not supported yet, got {:?}",
+                attr.value()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn read_option(ctx: &Ctx, node: Node, o: &mut Opt) -> Result<()> {
     const UNSUPPORTED: &[&str] = &[
-        "impratio",
-        "tolerance",
-        "ls_tolerance",
         "noslip_tolerance",
         "ccd_tolerance",
         "sleep_tolerance",
-        "wind",
-        "magnetic",
-        "density",
-        "viscosity",
-        "o_margin",
         "o_solref",
         "o_solimp",
         "o_friction",
-        "cone",
         "jacobian",
-        "solver",
-        "iterations",
-        "ls_iterations",
         "noslip_iterations",
         "ccd_iterations",
         "sdf_iterations",
@@ -952,17 +1078,51 @@ fn read_option(ctx: &Ctx, node: Node, o: &mut OptSpec) -> Result<()> {
             }
             "gravity" => o.gravity = fixed(ctx, node, &a)?,
             "integrator" => {
-                match keyword(ctx, node, &a, &["Euler", "RK4", "implicit", "implicitfast"])? {
-                    "Euler" => {}
-                    other => {
-                        return Err(ctx.attr_err(
-                            ErrorKind::Unsupported,
-                            node,
-                            &a,
-                            format!("the {other} integrator is not supported yet (only Euler)"),
-                        ))
+                o.integrator =
+                    match keyword(ctx, node, &a, &["Euler", "RK4", "implicit", "implicitfast"])? {
+                        "Euler" => Integrator::Euler,
+                        "RK4" => Integrator::Rk4,
+                        other => {
+                            return Err(ctx.attr_err(
+                                ErrorKind::Unsupported,
+                                node,
+                                &a,
+                                format!(
+                                    "the {other} integrator is not supported yet (only Euler \
+                                     and RK4)"
+                                ),
+                            ))
+                        }
                     }
+            }
+            "cone" => {
+                o.cone = match keyword(ctx, node, &a, &["pyramidal", "elliptic"])? {
+                    "pyramidal" => Cone::Pyramidal,
+                    _ => Cone::Elliptic,
                 }
+            }
+            "solver" => {
+                let v = keyword(ctx, node, &a, &["PGS", "CG", "Newton"])?;
+                if v != "Newton" {
+                    return Err(ctx.attr_err(
+                        ErrorKind::Unsupported,
+                        node,
+                        &a,
+                        format!("the {v} solver is not supported yet (only Newton)"),
+                    ));
+                }
+            }
+            "iterations" => o.iterations = count(ctx, node, &a)?,
+            "ls_iterations" => o.ls_iterations = count(ctx, node, &a)?,
+            "tolerance" => o.tolerance = scalar(ctx, node, &a)?,
+            "ls_tolerance" => o.ls_tolerance = scalar(ctx, node, &a)?,
+            "impratio" => o.impratio = scalar(ctx, node, &a)?,
+            "o_margin" => o.o_margin = scalar(ctx, node, &a)?,
+            "density" | "viscosity" => only_default(ctx, node, &a, [0.0])?,
+            "wind" => only_default(ctx, node, &a, [0.0; 3])?,
+            // only magnetometer sensors (not supported) read it
+            "magnetic" => {
+                fixed::<3>(ctx, node, &a)?;
             }
             n if UNSUPPORTED.contains(&n) => return Err(unsupported_attr(ctx, node, &a)),
             _ => return Err(unknown_attr(ctx, node, &a)),
@@ -977,26 +1137,29 @@ fn read_option(ctx: &Ctx, node: Node, o: &mut OptSpec) -> Result<()> {
             return Err(ctx.node_err(ErrorKind::Invalid, c, "only one <flag> is allowed"));
         }
         seen_flag = true;
-        const FLAGS: &[&str] = &[
-            "constraint",
-            "equality",
-            "frictionloss",
-            "limit",
-            "contact",
-            "spring",
-            "damper",
-            "gravity",
-            "clampctrl",
-            "warmstart",
-            "filterparent",
-            "actuation",
-            "refsafe",
-            "sensor",
-            "midphase",
-            "autoreset",
-            "nativeccd",
-            "island",
-            "multiccd",
+        use horde_physics::disable as d;
+        /// Disable flags horde simulates, with their `mjtDisableBit`.
+        const DISABLE: &[(&str, u32)] = &[
+            ("constraint", d::CONSTRAINT),
+            ("equality", d::EQUALITY),
+            ("frictionloss", d::FRICTIONLOSS),
+            ("limit", d::LIMIT),
+            ("contact", d::CONTACT),
+            ("spring", d::SPRING),
+            ("damper", d::DAMPER),
+            ("gravity", d::GRAVITY),
+            ("clampctrl", d::CLAMPCTRL),
+            ("warmstart", d::WARMSTART),
+            ("filterparent", d::FILTERPARENT),
+            ("actuation", d::ACTUATION),
+            ("refsafe", d::REFSAFE),
+            ("island", d::ISLAND),
+        ];
+        /// Disable flags accepted only at their default ("enable").
+        const DISABLE_DEFAULT_ONLY: &[&str] =
+            &["sensor", "midphase", "autoreset", "nativeccd", "multiccd"];
+        /// Enable flags, accepted only at their default ("disable").
+        const ENABLE: &[&str] = &[
             "override",
             "energy",
             "fwdinv",
@@ -1005,12 +1168,32 @@ fn read_option(ctx: &Ctx, node: Node, o: &mut OptSpec) -> Result<()> {
             "diagexact",
         ];
         for a in c.attributes() {
-            match a.name() {
-                "eulerdamp" => {
-                    o.eulerdamp = keyword(ctx, c, &a, &["disable", "enable"])? == "enable"
+            let name = a.name();
+            let value = || keyword(ctx, c, &a, &["disable", "enable"]);
+            if name == "eulerdamp" {
+                o.eulerdamp = value()? == "enable";
+            } else if let Some(&(_, bit)) = DISABLE.iter().find(|(n, _)| *n == name) {
+                if value()? == "disable" {
+                    o.disableflags |= bit;
+                } else {
+                    o.disableflags &= !bit;
                 }
-                n if FLAGS.contains(&n) => return Err(unsupported_attr(ctx, c, &a)),
-                _ => return Err(unknown_attr(ctx, c, &a)),
+            } else if DISABLE_DEFAULT_ONLY.contains(&name) || ENABLE.contains(&name) {
+                let default = if ENABLE.contains(&name) {
+                    "disable"
+                } else {
+                    "enable"
+                };
+                if value()? != default {
+                    return Err(ctx.attr_err(
+                        ErrorKind::Unsupported,
+                        c,
+                        &a,
+                        format!("{name}=\"{}\" is not supported yet", a.value()),
+                    ));
+                }
+            } else {
+                return Err(unknown_attr(ctx, c, &a));
             }
         }
         no_children(ctx, c, &[])?;
@@ -1021,15 +1204,9 @@ fn read_option(ctx: &Ctx, node: Node, o: &mut OptSpec) -> Result<()> {
 // ------------------------------------------------------------- reader --
 
 /// Elements of `<default>` that MJCF defines but horde does not support.
+/// (All actuator shortcuts share one default in MuJoCo, so a default
+/// `<position>` would change `<motor>`s too: refused, not ignored.)
 const DEFAULT_UNSUPPORTED: &[&str] = &[
-    "mesh",
-    "material",
-    "site",
-    "camera",
-    "light",
-    "pair",
-    "equality",
-    "tendon",
     "general",
     "position",
     "velocity",
@@ -1043,12 +1220,28 @@ const DEFAULT_UNSUPPORTED: &[&str] = &[
     "dcmotor",
 ];
 
+/// Elements of `<default>` that only set defaults of elements without
+/// effect on the compiled model (or of elements that are refused anyway):
+/// accepted and reported as ignored.
+const DEFAULT_IGNORED: &[(&str, &str)] = &[
+    (
+        "mesh",
+        "mesh defaults (meshes are not supported; geoms that use one are refused)",
+    ),
+    ("material", "material defaults (rendering only)"),
+    ("site", "site defaults (sites have no effect on dynamics)"),
+    ("camera", "camera defaults (rendering only)"),
+    ("light", "light defaults (rendering only)"),
+    ("pair", "contact pair defaults (<contact><pair> is refused)"),
+    (
+        "equality",
+        "equality defaults (<equality> constraints are refused)",
+    ),
+    ("tendon", "tendon defaults (tendons are refused)"),
+];
+
 /// Elements of `<body>` that MJCF defines but horde does not support.
 const BODY_UNSUPPORTED: &[&str] = &[
-    "freejoint",
-    "site",
-    "camera",
-    "light",
     "frame",
     "replicate",
     "attach",
@@ -1057,27 +1250,81 @@ const BODY_UNSUPPORTED: &[&str] = &[
     "flexcomp",
 ];
 
-/// Top-level sections that MJCF defines but horde does not support.
-const SECTION_UNSUPPORTED: &[&str] = &[
-    "size",
-    "statistic",
-    "visual",
-    "extension",
-    "custom",
-    "asset",
-    "contact",
-    "deformable",
-    "equality",
-    "tendon",
-    "sensor",
-    "keyframe",
-    "include",
+/// Elements of `<body>` without effect on dynamics: accepted and ignored.
+const BODY_IGNORED: &[(&str, &str)] = &[
+    (
+        "site",
+        "site (no effect on dynamics without tendons or sensors)",
+    ),
+    ("camera", "camera (rendering only)"),
+    ("light", "light (rendering only)"),
 ];
+
+/// Top-level sections that MJCF defines but horde does not support.
+const SECTION_UNSUPPORTED: &[&str] = &["extension", "deformable", "include"];
+
+/// Top-level sections without effect on the compiled model: accepted and
+/// ignored.
+const SECTION_IGNORED: &[(&str, &str)] = &[
+    (
+        "size",
+        "memory and user-data sizes (no effect on the compiled dynamics)",
+    ),
+    ("statistic", "model statistics (rendering only)"),
+    ("visual", "visualisation options (rendering only)"),
+    (
+        "custom",
+        "custom numeric and text data (no effect on dynamics)",
+    ),
+    (
+        "asset",
+        "assets (rendering only; geoms that use a mesh or height field are refused)",
+    ),
+    (
+        "keyframe",
+        "keyframes (not compiled: Model has no keyframe fields)",
+    ),
+];
+
+/// Top-level sections accepted (and ignored) only when empty: with content
+/// they are refused as not supported yet.
+const SECTION_EMPTY_ONLY: &[&str] = &["tendon", "equality", "sensor", "contact"];
+
+/// Children an `<asset>` section may have.
+const ASSET_ELEMENTS: &[&str] = &["texture", "material", "mesh", "hfield", "skin", "model"];
+
+/// "2 texture, 1 material": the element children of an ignored section.
+fn summary(ctx: &Ctx, node: Node) -> Result<String> {
+    let mut counts: Vec<(&str, usize)> = Vec::new();
+    for c in element_children(ctx, node)? {
+        let n = c.tag_name().name();
+        match counts.iter_mut().find(|(k, _)| *k == n) {
+            Some((_, k)) => *k += 1,
+            None => counts.push((n, 1)),
+        }
+    }
+    Ok(counts
+        .iter()
+        .map(|(n, k)| format!("{k} {n}"))
+        .collect::<Vec<_>>()
+        .join(", "))
+}
+
+/// A report entry for an ignored element.
+fn ignored(ctx: &Ctx, node: Node, what: impl Into<String>) -> Ignored {
+    Ignored {
+        element: node.tag_name().name().to_string(),
+        line: line_col(ctx.text, node.range().start).0,
+        what: what.into(),
+    }
+}
 
 struct Reader<'c> {
     ctx: &'c Ctx<'c>,
     classes: Vec<DefaultClass>,
     class_ids: HashMap<String, usize>,
+    /// Ignored elements met in `<default>` sections.
+    ignored: Vec<Ignored>,
 }
 
 impl Reader<'_> {
@@ -1169,7 +1416,13 @@ impl Reader<'_> {
                     n if DEFAULT_UNSUPPORTED.contains(&n) => {
                         return Err(unsupported_element(ctx, c))
                     }
-                    _ => return Err(unknown_element(ctx, c, "default")),
+                    n => {
+                        if let Some((_, what)) = DEFAULT_IGNORED.iter().find(|(k, _)| *k == n) {
+                            self.ignored.push(ignored(ctx, c, *what));
+                            continue;
+                        }
+                        return Err(unknown_element(ctx, c, "default"));
+                    }
                 };
                 if *seen {
                     return Err(ctx.node_err(
@@ -1207,7 +1460,9 @@ pub(crate) fn read(ctx: &Ctx, doc: &roxmltree::Document) -> Result<Spec> {
     let mut spec = Spec {
         model: String::new(),
         compiler: CompilerSpec::default(),
-        option: OptSpec::default(),
+        option: Opt::default(),
+        materials: Vec::new(),
+        ignored: Vec::new(),
         bodies: Vec::new(),
         joints: Vec::new(),
         geoms: Vec::new(),
@@ -1224,7 +1479,44 @@ pub(crate) fn read(ctx: &Ctx, doc: &roxmltree::Document) -> Result<Spec> {
         match s.tag_name().name() {
             "compiler" | "option" | "default" | "worldbody" | "actuator" => {}
             n if SECTION_UNSUPPORTED.contains(&n) => return Err(unsupported_element(ctx, *s)),
-            _ => return Err(unknown_element(ctx, *s, "mujoco")),
+            n if SECTION_EMPTY_ONLY.contains(&n) => {
+                if let Some(c) = element_children(ctx, *s)?.first() {
+                    return Err(ctx.node_err(
+                        ErrorKind::Unsupported,
+                        *c,
+                        format!("<{}> in <{n}> is not supported yet", c.tag_name().name()),
+                    ));
+                }
+                if let Some(a) = s.attributes().next() {
+                    return Err(unknown_attr(ctx, *s, &a));
+                }
+                spec.ignored
+                    .push(ignored(ctx, *s, format!("empty <{n}> section")));
+            }
+            n => {
+                let Some((_, what)) = SECTION_IGNORED.iter().find(|(k, _)| *k == n) else {
+                    return Err(unknown_element(ctx, *s, "mujoco"));
+                };
+                if n == "asset" {
+                    for c in element_children(ctx, *s)? {
+                        if !ASSET_ELEMENTS.contains(&c.tag_name().name()) {
+                            return Err(unknown_element(ctx, c, "asset"));
+                        }
+                        if c.tag_name().name() == "material" {
+                            if let Some(name) = c.attribute("name") {
+                                spec.materials.push(name.to_string());
+                            }
+                        }
+                    }
+                }
+                let content = summary(ctx, *s)?;
+                let what = if content.is_empty() {
+                    what.to_string()
+                } else {
+                    format!("{what}: {content}")
+                };
+                spec.ignored.push(ignored(ctx, *s, what));
+            }
         }
     }
     let of = |name: &'static str| sections.iter().filter(move |s| s.tag_name().name() == name);
@@ -1244,10 +1536,12 @@ pub(crate) fn read(ctx: &Ctx, doc: &roxmltree::Document) -> Result<Spec> {
             motor: MotorSpec::default(),
         }],
         class_ids: HashMap::from([("main".to_string(), 0)]),
+        ignored: Vec::new(),
     };
     for s in of("default") {
         reader.read_defaults(*s)?;
     }
+    spec.ignored.append(&mut reader.ignored);
 
     for s in of("actuator") {
         if let Some(a) = s.attributes().next() {
@@ -1354,6 +1648,7 @@ pub(crate) fn read(ctx: &Ctx, doc: &roxmltree::Document) -> Result<Spec> {
             stack.push((c, id, class));
         }
     }
+    spec.ignored.sort_by_key(|i| i.line);
     Ok(spec)
 }
 
@@ -1414,15 +1709,25 @@ fn read_body_content<'a, 'i>(
                 spec.bodies[id].geoms.push(spec.geoms.len());
                 spec.geoms.push(g);
             }
-            n if BODY_UNSUPPORTED.contains(&n) => {
-                let msg = if n == "freejoint" {
-                    "free joints are not supported yet (only hinge and slide)".to_string()
-                } else {
-                    format!("<{n}> is not supported yet")
-                };
-                return Err(ctx.node_err(ErrorKind::Unsupported, c, msg));
+            "freejoint" if world => {
+                return Err(ctx.node_err(
+                    ErrorKind::Invalid,
+                    c,
+                    "the world body cannot have joints",
+                ))
             }
-            _ => return Err(unknown_element(ctx, c, node.tag_name().name())),
+            "freejoint" => {
+                let j = read_freejoint(ctx, c)?;
+                spec.bodies[id].joints.push(spec.joints.len());
+                spec.joints.push(j);
+            }
+            n if BODY_UNSUPPORTED.contains(&n) => return Err(unsupported_element(ctx, c)),
+            n => {
+                let Some((_, what)) = BODY_IGNORED.iter().find(|(k, _)| *k == n) else {
+                    return Err(unknown_element(ctx, c, node.tag_name().name()));
+                };
+                spec.ignored.push(ignored(ctx, c, *what));
+            }
         }
     }
     Ok(())

@@ -514,63 +514,259 @@ fn other_invalid_values() {
 }
 
 #[test]
-fn unsupported_joints() {
+fn free_and_ball_joint_rules() {
+    // free joints only in children of the world, and alone in their body
     let xml = model(
         "",
-        r#"<body><joint type="ball"/><geom size="1"/></body>"#,
+        r#"<body><freejoint name="f"/><geom size="1"/></body>"#,
         "",
     );
-    unsupported(&xml, "type=\"ball\"", "joint", Some("type"));
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<freejoint",
+        "freejoint",
+        None,
+        "only be used on top level",
+    );
     let xml = model(
         "",
-        r#"<body><joint type="free"/><geom size="1"/></body>"#,
+        r#"<body><joint name="f" type="free"/><geom size="1"/></body>"#,
         "",
     );
-    unsupported(&xml, "type=\"free\"", "joint", Some("type"));
-    let xml = model("", r#"<body><freejoint/><geom size="1"/></body>"#, "");
-    unsupported(&xml, "<freejoint", "freejoint", None);
-    let xml = model("", r#"<joint name="k" frictionloss="1"/>"#, "");
-    unsupported(&xml, "frictionloss", "joint", Some("frictionloss"));
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<joint name=\"f\"",
+        "joint",
+        None,
+        "only be used on top level",
+    );
+    // (a free joint with another joint is more than 6 dofs, which MuJoCo
+    // checks first)
+    let xml = "<mujoco>\n<worldbody>\n<body>\n<joint name=\"a\"/>\n<freejoint/>\n\
+               <geom size=\"1\"/>\n</body>\n</worldbody>\n</mujoco>\n";
+    expect(
+        xml,
+        ErrorKind::Invalid,
+        "<body>",
+        "body",
+        None,
+        "more than 6 dofs",
+    );
+    let xml = "<mujoco>\n<worldbody>\n<freejoint/>\n</worldbody>\n</mujoco>\n";
+    expect(
+        xml,
+        ErrorKind::Invalid,
+        "<freejoint",
+        "freejoint",
+        None,
+        "world body cannot have joints",
+    );
+    // <freejoint> takes only name, group and align
+    let xml = "<mujoco>\n<worldbody>\n<body>\n<freejoint damping=\"1\"/>\n\
+               <geom size=\"1\"/>\n</body>\n</worldbody>\n</mujoco>\n";
+    expect(
+        xml,
+        ErrorKind::UnknownAttribute,
+        "damping",
+        "freejoint",
+        Some("damping"),
+        "unknown attribute",
+    );
+    let xml = "<mujoco>\n<worldbody>\n<body>\n<freejoint align=\"true\"/>\n\
+               <geom size=\"1\"/>\n</body>\n</worldbody>\n</mujoco>\n";
+    unsupported(xml, "align", "freejoint", Some("align"));
+    // a limited ball joint's range is (0, max angle)
+    let xml = model(
+        "",
+        r#"<body><joint name="b" type="ball" range="-1 1"/><geom size="1"/></body>"#,
+        "",
+    );
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<joint name=\"b\"",
+        "joint",
+        Some("range"),
+        "range[0] should be 0 in a ball joint",
+    );
+    let xml = model(
+        "",
+        r#"<body><joint name="b" type="ball"/><joint name="h"/><geom size="1"/></body>"#,
+        "",
+    );
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<joint name=\"h\"",
+        "joint",
+        Some("type"),
+        "ball followed by rotation",
+    );
+    let slides: String = (0..7)
+        .map(|k| format!(r#"<joint name="s{k}" type="slide"/>"#))
+        .collect();
+    let xml = model(
+        "",
+        &format!(r#"<body name="many">{slides}<geom size="1"/></body>"#),
+        "",
+    );
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<body name=\"many\"",
+        "body",
+        None,
+        "more than 6 dofs",
+    );
 }
 
 #[test]
-fn unsupported_contact_enabled_geom() {
-    // MuJoCo's default is contype=1 conaffinity=1
+fn joint_constraint_attributes() {
+    let xml = model("", r#"<joint name="k" solreflimit="0.02 1 3"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "solreflimit",
+        "joint",
+        Some("solreflimit"),
+        "expected 1 to 2 numbers",
+    );
+    let xml = model("", r#"<joint name="k" solimpfriction="1 2 3 4 5 6"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "solimpfriction",
+        "joint",
+        Some("solimpfriction"),
+        "expected 1 to 5 numbers",
+    );
+    let xml = model("", r#"<joint name="k" margin="x"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "margin",
+        "joint",
+        Some("margin"),
+        "expected a number",
+    );
+    let xml = model("", r#"<joint name="k" springdamper="1 1"/>"#, "");
+    unsupported(&xml, "springdamper", "joint", Some("springdamper"));
+    let xml = model("", r#"<joint name="k" actuatorfrcrange="-1 1"/>"#, "");
+    unsupported(&xml, "actuatorfrcrange", "joint", Some("actuatorfrcrange"));
+    let xml = model("", r#"<joint name="k" type="screw"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "screw",
+        "joint",
+        Some("type"),
+        "free|ball|slide|hinge",
+    );
+}
+
+#[test]
+fn geom_rules() {
+    // planes only in static bodies
+    let xml = model("", r#"<geom type="plane" size="1 1 1"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<geom type=\"plane\"",
+        "geom",
+        Some("type"),
+        "only allowed in static bodies",
+    );
     let xml =
-        "<mujoco>\n<worldbody>\n<geom type=\"plane\" size=\"1 1 1\"/>\n</worldbody>\n</mujoco>";
-    unsupported(xml, "type=\"plane\"", "geom", Some("type"));
-    let xml = "<mujoco>\n<worldbody>\n<body>\n<joint/>\n<geom size=\"1\"/>\n</body>\n</worldbody>\n</mujoco>";
-    let e = fail(xml);
-    let msg = e.to_string();
-    assert_eq!(e.kind(), Some(ErrorKind::Unsupported), "{msg}");
-    assert!(
-        msg.starts_with("bad.xml:5: <geom> attribute 'contype': contact-enabled geoms"),
-        "{msg}"
+        "<mujoco>\n<worldbody>\n<geom type=\"plane\" size=\"1 1 0\"/>\n</worldbody>\n</mujoco>\n";
+    expect(
+        xml,
+        ErrorKind::Invalid,
+        "<geom",
+        "geom",
+        Some("size"),
+        "plane size 2",
     );
-    assert!(msg.contains("not supported yet"), "{msg}");
-    let xml = model("", r#"<geom size="1" conaffinity="2"/>"#, "");
-    unsupported(&xml, "conaffinity=\"2\"", "geom", Some("conaffinity"));
-    let xml = model("", r#"<geom size="1" friction="1 0 0"/>"#, "");
-    unsupported(&xml, "friction", "geom", Some("friction"));
+    let xml = model("", r#"<geom size="1" condim="2"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "condim",
+        "geom",
+        Some("condim"),
+        "invalid condim",
+    );
+    let xml = model(r#"<default><geom condim="5"/></default>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "condim",
+        "geom",
+        Some("condim"),
+        "invalid condim",
+    );
+    let xml = model("", r#"<geom size="1" contype="-1"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "contype=\"-1\"",
+        "geom",
+        Some("contype"),
+        "non-negative",
+    );
+    let xml = model("", r#"<geom size="1" friction="1 2 3 4"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "friction",
+        "geom",
+        Some("friction"),
+        "expected 1 to 3 numbers",
+    );
+    let xml = model("", r#"<geom size="1" priority="99999999999"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "priority",
+        "geom",
+        Some("priority"),
+        "32-bit",
+    );
+    // a material must exist (MuJoCo: "material 'x' not found in geom")
+    let xml = model("", r#"<geom size="1" material="nope"/>"#, "");
+    expect(
+        &xml,
+        ErrorKind::MissingReference,
+        "material=",
+        "geom",
+        Some("material"),
+        "material \"nope\" not found",
+    );
+    let xml = model(
+        "",
+        r#"<geom size="1" material="m"/>"#,
+        r#"<asset><material name="m"/></asset>"#,
+    );
+    load_str(&xml, FILE).unwrap();
+    // still refused
+    let xml = model("", r#"<geom type="mesh" mesh="m"/>"#, "");
+    unsupported(&xml, "type=\"mesh\"", "geom", Some("type"));
+    let xml = model("", r#"<geom type="hfield" size="1"/>"#, "");
+    unsupported(&xml, "type=\"hfield\"", "geom", Some("type"));
+    let xml = model("", r#"<geom type="sdf" size="1"/>"#, "");
+    unsupported(&xml, "type=\"sdf\"", "geom", Some("type"));
+    let xml = model("", r#"<geom size="1" mesh="m"/>"#, "");
+    unsupported(&xml, "mesh=", "geom", Some("mesh"));
+    let xml = model("", r#"<geom size="1" surfacevel="1 0 0"/>"#, "");
+    unsupported(&xml, "surfacevel", "geom", Some("surfacevel"));
+    let xml = model("", r#"<geom size="1" fluidshape="ellipsoid"/>"#, "");
+    unsupported(&xml, "fluidshape", "geom", Some("fluidshape"));
 }
 
 #[test]
-fn unsupported_actuators_tendons_integrators_and_more() {
-    let xml = model("", "", r#"<actuator><position joint="j"/></actuator>"#);
-    unsupported(&xml, "<position", "position", None);
-    let xml = model(
-        "",
-        "",
-        r#"<actuator><motor joint="j" forcerange="-1 1"/></actuator>"#,
-    );
-    unsupported(&xml, "forcerange", "motor", Some("forcerange"));
-    let xml = model(
-        "",
-        "",
-        r#"<tendon><fixed name="t"><joint joint="j" coef="1"/></fixed></tendon>"#,
-    );
-    unsupported(&xml, "<tendon", "tendon", None);
-    for integrator in ["RK4", "implicit", "implicitfast"] {
+fn option_flag_and_compiler_refusals() {
+    for integrator in ["implicit", "implicitfast"] {
         let xml = model(&format!(r#"<option integrator="{integrator}"/>"#), "", "");
         unsupported(&xml, "integrator", "option", Some("integrator"));
     }
@@ -581,22 +777,177 @@ fn unsupported_actuators_tendons_integrators_and_more() {
         "integrator",
         "option",
         Some("integrator"),
-        "Euler",
+        "Euler|RK4",
     );
-    let xml = model(r#"<option><flag gravity="disable"/></option>"#, "", "");
-    unsupported(&xml, "gravity=", "flag", Some("gravity"));
-    let xml = model("", r#"<site name="s"/>"#, "");
-    unsupported(&xml, "<site", "site", None);
-    let xml = model("", r#"<geom type="mesh" mesh="m"/>"#, "");
-    unsupported(&xml, "type=\"mesh\"", "geom", Some("type"));
-    let xml = model("<asset/>", "", "");
-    unsupported(&xml, "<asset", "asset", None);
-    let xml = model(r#"<compiler balanceinertia="true"/>"#, "", "");
-    unsupported(&xml, "balanceinertia", "compiler", Some("balanceinertia"));
-    let xml = model(r#"<default><site size="1"/></default>"#, "", "");
-    unsupported(&xml, "<site", "site", None);
+    for solver in ["PGS", "CG"] {
+        let xml = model(&format!(r#"<option solver="{solver}"/>"#), "", "");
+        unsupported(&xml, "solver", "option", Some("solver"));
+    }
+    let xml = model(r#"<option cone="round"/>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "cone",
+        "option",
+        Some("cone"),
+        "pyramidal|elliptic",
+    );
+    for (attr, v) in [("density", "1.2"), ("viscosity", "0.1"), ("wind", "1 0 0")] {
+        let xml = model(&format!(r#"<option {attr}="{v}"/>"#), "", "");
+        unsupported(&xml, &format!("{attr}="), "option", Some(attr));
+    }
+    let xml = model(r#"<option density="0 0"/>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "density",
+        "option",
+        Some("density"),
+        "expected 1 number",
+    );
+    let xml = model(r#"<option iterations="-3"/>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "iterations",
+        "option",
+        Some("iterations"),
+        "non-negative",
+    );
+    let xml = model(r#"<option noslip_iterations="3"/>"#, "", "");
+    unsupported(
+        &xml,
+        "noslip_iterations",
+        "option",
+        Some("noslip_iterations"),
+    );
+    let xml = model(r#"<option o_solref="0.02 1"/>"#, "", "");
+    unsupported(&xml, "o_solref", "option", Some("o_solref"));
+    // flags: disable flags without a horde bit only at their default, enable
+    // flags likewise
+    for (flag, v) in [
+        ("sensor", "disable"),
+        ("midphase", "disable"),
+        ("nativeccd", "disable"),
+        ("energy", "enable"),
+        ("override", "enable"),
+        ("sleep", "enable"),
+    ] {
+        let xml = model(&format!(r#"<option><flag {flag}="{v}"/></option>"#), "", "");
+        unsupported(&xml, &format!("{flag}="), "flag", Some(flag));
+    }
+    let xml = model(r#"<option><flag gravity="off"/></option>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "gravity=",
+        "flag",
+        Some("gravity"),
+        "disable|enable",
+    );
+    let xml = model(r#"<option><flag levitation="enable"/></option>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::UnknownAttribute,
+        "levitation",
+        "flag",
+        Some("levitation"),
+        "unknown attribute",
+    );
+    // compiler
+    let xml = model(r#"<compiler coordinate="global"/>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "coordinate",
+        "compiler",
+        Some("coordinate"),
+        "global coordinates are no longer supported",
+    );
+    let xml = model(r#"<compiler fusestatic="true"/>"#, "", "");
+    unsupported(&xml, "fusestatic", "compiler", Some("fusestatic"));
+    let xml = model(r#"<compiler inertiagrouprange="0 3"/>"#, "", "");
+    unsupported(
+        &xml,
+        "inertiagrouprange",
+        "compiler",
+        Some("inertiagrouprange"),
+    );
+    let xml = model(r#"<compiler settotalmass="heavy"/>"#, "", "");
+    expect(
+        &xml,
+        ErrorKind::BadValue,
+        "settotalmass",
+        "compiler",
+        Some("settotalmass"),
+        "expected a number",
+    );
+    // unbalanced inertia without balanceinertia
+    let xml = model(
+        "",
+        r#"<body name="u"><joint name="k"/><inertial pos="0 0 0" mass="1" diaginertia="1 1 3"/></body>"#,
+        "",
+    );
+    expect(
+        &xml,
+        ErrorKind::Invalid,
+        "<inertial pos",
+        "inertial",
+        None,
+        "use balanceinertia",
+    );
+}
+
+#[test]
+fn unsupported_actuators_tendons_sections_and_more() {
+    let xml = model("", "", r#"<actuator><position joint="j"/></actuator>"#);
+    unsupported(&xml, "<position", "position", None);
+    let xml = model(
+        "",
+        "",
+        r#"<actuator><motor joint="j" forcerange="-1 1"/></actuator>"#,
+    );
+    unsupported(&xml, "forcerange", "motor", Some("forcerange"));
+    // tendon, equality, sensor and contact sections only when empty
+    for (section, inner, element) in [
+        (
+            "tendon",
+            r#"<fixed name="t"><joint joint="j" coef="1"/></fixed>"#,
+            "fixed",
+        ),
+        ("equality", r#"<joint joint1="j"/>"#, "joint"),
+        ("sensor", r#"<jointpos joint="j"/>"#, "jointpos"),
+        (
+            "contact",
+            r#"<exclude body1="world" body2="b"/>"#,
+            "exclude",
+        ),
+        ("contact", r#"<pair geom1="a" geom2="b"/>"#, "pair"),
+    ] {
+        let xml = model("", "", &format!("<{section}>\n{inner}</{section}>"));
+        unsupported(&xml, &format!("\n{inner}")[1..], element, None);
+    }
+    for section in ["include", "extension", "deformable"] {
+        let xml = model("", "", &format!("<{section}/>"));
+        unsupported(&xml, &format!("<{section}"), section, None);
+    }
+    let xml = model("", "", "<asset><poster/></asset>");
+    expect(
+        &xml,
+        ErrorKind::UnknownElement,
+        "<poster",
+        "poster",
+        None,
+        "not allowed in <asset>",
+    );
+    let xml = model("", r#"<frame pos="0 0 1"/>"#, "");
+    unsupported(&xml, "<frame", "frame", None);
+    let xml = model(r#"<default><position kp="1"/></default>"#, "", "");
+    unsupported(&xml, "<position", "position", None);
     let xml = model("", r#"<body gravcomp="1"/>"#, "");
     unsupported(&xml, "gravcomp", "body", Some("gravcomp"));
+    let xml = model("", r#"<body mocap="true"/>"#, "");
+    unsupported(&xml, "mocap", "body", Some("mocap"));
 }
 
 /// `depth` nested bodies, each with a hinge and a sphere.
