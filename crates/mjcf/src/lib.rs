@@ -18,69 +18,123 @@
 //!
 //! Agreement with MuJoCo 4.0.1 (the fixtures' version, checked with its
 //! Python bindings on 700 randomly generated models using every supported
-//! feature): every compiled field equal to 1e-12 relative, except `iquat`
-//! of bodies with nearly equal principal moments (the frame is then
-//! ill-conditioned; the inertia tensor still agrees to 1e-12). The four
-//! shipped models compile bit for bit. The only routine not taken from
-//! MuJoCo's published source is the 3x3 eigensolver, which 4.0.1 changed
-//! (see `math::eig3`): horde's agrees with it to about 1e-14.
+//! feature, and on 500 more using free/ball joints, limits, friction loss,
+//! solver parameters, contact geoms and `settotalmass`): every compiled
+//! field equal to 1e-12 relative, except `iquat` of bodies with nearly equal
+//! principal moments (the frame is then ill-conditioned; the inertia tensor
+//! still agrees to 1e-12). All shipped models, the seven Gymnasium ones
+//! included, match their fixtures' `static` and `option` sections. The only
+//! routine not taken from MuJoCo's published source is the 3x3
+//! eigensolver, which 4.0.1 changed (see `math::eig3`): horde's agrees with
+//! it to about 1e-14.
 //!
 //! Differences from `mjModel` forced by the shared `Model` type: a body
 //! without joints has `body_jntadr`/`body_dofadr` equal to the next joint/dof
-//! id (MuJoCo stores -1; `body_jntnum`/`body_dofnum` are 0 either way), and
-//! `dof_parentid` uses `None` for MuJoCo's -1.
+//! id (MuJoCo stores -1; `body_jntnum`/`body_dofnum` are 0 either way),
+//! `dof_parentid` uses `None` for MuJoCo's -1, and MuJoCo's
+//! `mjDSBL_EULERDAMP` bit is `Opt::eulerdamp` rather than a bit of
+//! `Opt::disableflags`.
 //!
 //! # Supported MJCF
 //! - `<mujoco model>`; sections `<compiler>`, `<option>`, `<default>`,
 //!   `<worldbody>`, `<actuator>` (each may repeat, as in MuJoCo).
-//! - `<compiler angle autolimits inertiafromgeom eulerseq>`.
-//! - `<option timestep gravity integrator="Euler">` and
-//!   `<option><flag eulerdamp="enable|disable"/></option>`.
+//! - `<compiler angle autolimits inertiafromgeom eulerseq settotalmass
+//!   boundmass boundinertia balanceinertia coordinate="local">`
+//!   (`settotalmass` > 0 scales every body's mass and principal moments
+//!   after compilation, MuJoCo's `mj_setTotalmass`; `coordinate="global"` is
+//!   refused with MuJoCo's message).
+//! - `<option timestep gravity integrator="Euler|RK4" cone="pyramidal|elliptic"
+//!   solver="Newton" iterations tolerance ls_iterations ls_tolerance impratio
+//!   o_margin>`; `density`, `viscosity` and `wind` only at their zero
+//!   defaults; `magnetic` (read only by magnetometers) validated and ignored.
+//! - `<option><flag>`: `constraint equality frictionloss limit contact spring
+//!   damper gravity clampctrl warmstart filterparent actuation refsafe
+//!   island` (`"disable"` sets the `mjDSBL_*` bit of `Opt::disableflags`),
+//!   `eulerdamp` (`Opt::eulerdamp`); `sensor midphase autoreset nativeccd
+//!   multiccd` only at `"enable"`, the enable flags (`override energy fwdinv
+//!   invdiscrete sleep diagexact`) only at `"disable"`.
 //! - `<default class>` nested to any depth with `<joint>`, `<geom>`,
 //!   `<motor>`; `class=` on joints, geoms and motors, `childclass=` on
 //!   bodies, resolved as MuJoCo does (an element's own attributes over its
-//!   class, a class over its parent class; partial `size`/`gear` values
-//!   overwrite only their leading entries).
+//!   class, a class over its parent class; partial `size`/`gear`/`friction`/
+//!   `solref`/`solimp`/`solreflimit`/`solimplimit`/`solreffriction`/
+//!   `solimpfriction` values overwrite only their leading entries).
 //! - `<body name pos quat euler axisangle xyaxes zaxis childclass>` nested to
 //!   any depth (compiled with explicit stacks: no recursion).
 //! - `<inertial pos mass quat euler axisangle xyaxes zaxis diaginertia
 //!   fullinertia>`.
-//! - `<joint name class type="hinge|slide" pos axis damping armature
-//!   stiffness springref ref range limited>`.
-//! - `<geom name class type="sphere|capsule|ellipsoid|cylinder|box" size
-//!   fromto pos quat euler axisangle xyaxes zaxis mass density contype
-//!   conaffinity group>`; `contype` and `conaffinity` must be 0 (contacts are
-//!   not simulated). `group` only selects geoms for inertia (MuJoCo's default
-//!   `inertiagrouprange` 0..5).
+//! - `<joint name class type="free|ball|slide|hinge" pos axis damping
+//!   armature frictionloss stiffness springref ref range limited margin
+//!   solreflimit solimplimit solreffriction solimpfriction>`, and
+//!   `<freejoint name group align="false|auto">` (which, as in MuJoCo, takes
+//!   nothing from the default classes). As in MuJoCo: `qposadr`/`dofadr`
+//!   advance by each type's nq/nv (7/6, 4/3, 1/1); a free joint has pos 0
+//!   and is never limited, free and ball joints have axis (0, 0, 1); free
+//!   joint `qpos0` = the body's compiled pos and quat, ball `qpos0` =
+//!   (1, 0, 0, 0); `ref`/`springref` only for slide and hinge joints;
+//!   hinge ranges, refs, springrefs and ball ranges converted from degrees
+//!   when `angle="degree"`; `limited="auto"` means `range[0] < range[1]`
+//!   (with `autolimits="false"`, a range needs an explicit `limited`); a
+//!   limited ball joint's range must start at 0; `damping`, `armature`,
+//!   `frictionloss`, `solreffriction`, `solimpfriction` apply to every dof
+//!   of the joint; `margin` is `jnt_margin` (a limit row becomes active
+//!   within that distance of the limit). A free joint only in a child of the
+//!   world, alone in its body; at most 6 dofs per body; no rotation after a
+//!   ball joint in the same body.
+//! - `<geom name class type="plane|sphere|capsule|ellipsoid|cylinder|box"
+//!   size fromto pos quat euler axisangle xyaxes zaxis mass density contype
+//!   conaffinity condim priority friction solmix solref solimp margin gap
+//!   group material rgba>`; planes only in static bodies (the world or
+//!   bodies welded to it), no mass, `size[2]` > 0; `condim` 1, 3, 4 or 6;
+//!   `geom_rbound` per type as MuJoCo (0 for planes). `group` only selects
+//!   geoms for inertia (MuJoCo's default `inertiagrouprange` 0..5). Whether
+//!   contacts are simulated is the physics crate's decision
+//!   (`Model::check_supported`), not the compiler's.
 //! - `<actuator><motor name class joint gear ctrlrange ctrllimited>`; `gear`
 //!   accepts 1 to 6 values, of which only the first acts on a joint
 //!   transmission (as in MuJoCo).
 //!
 //! # Accepted and ignored (no effect on dynamics)
-//! - `rgba` on geoms (colour), `group` on joints and motors (visualisation
-//!   groups; they would only matter with `actuatorgroupdisable`, which is
-//!   rejected). Both are still checked for well-formed values.
-//! - XML comments and processing instructions.
+//! Listed, with their lines, by [`load_file_report`] / [`load_str_report`]
+//! ([`Report`]):
+//! - sections `<size>`, `<statistic>`, `<visual>`, `<custom>` (numeric,
+//!   text), `<asset>` (texture, material, mesh, hfield, skin, model: a geom
+//!   that uses a mesh or height field is still refused, and a geom's
+//!   `material` must name an `<asset><material>`, as in MuJoCo),
+//!   `<keyframe>` (Model has no keyframe fields), and empty `<tendon/>`,
+//!   `<equality/>`, `<sensor/>`, `<contact/>` sections;
+//! - `<site>`, `<camera>`, `<light>` in bodies and the world body;
+//! - in `<default>`: `<site>`, `<camera>`, `<light>`, `<material>`,
+//!   `<mesh>`, `<tendon>`, `<pair>`, `<equality>` (defaults of elements that
+//!   are ignored or refused).
+//!
+//! Not listed in the report: the attributes `rgba` and `material` on geoms
+//! (rendering), `group` on joints, freejoints and motors (visualisation
+//! groups; they would only matter with `actuatorgroupdisable`, which is
+//! rejected), `magnetic` on `<option>`. All are still checked for
+//! well-formed values. XML comments and processing instructions.
 //!
 //! # Rejected
 //! Everything else is an error naming file, line, element and attribute:
 //! unknown elements and attributes; MJCF features horde does not support
-//! yet (message "not supported yet": ball and free joints, contact-enabled
-//! geoms, meshes/planes/height fields, actuators other than `<motor>`,
-//! tendons, equality constraints, sensors, sites, cameras, lights, frames,
-//! assets, keyframes, integrators other than Euler, option flags other than
-//! `eulerdamp`, and every dynamics-relevant attribute not listed above, e.g.
-//! `frictionloss`, `forcerange`, `gravcomp`); values of the wrong arity or
-//! not finite (a fixed-size attribute such as `pos` must have exactly its
-//! count; MuJoCo would pad a short one); a reference to a missing joint or
-//! default class; negative mass, density or inertia (MuJoCo silently clamps
-//! a negative `<inertial mass>` to 0); a zero joint axis or quaternion;
-//! repeated names; documents with a DTD (so entity-expansion bombs are
-//! refused before any expansion).
-//!
-//! Joint ranges are parsed, converted and stored (`jnt_limited`,
-//! `jnt_range`) but limits are not simulated yet; the physics crate decides
-//! how to refuse a limited joint at step time.
+//! yet (message "not supported yet": mesh, height-field and SDF geoms,
+//! actuators other than `<motor>` (also as defaults, since MuJoCo shares one
+//! actuator default between them), tendons, equality constraints, sensors
+//! and contact pairs/excludes (sections with content), `<include>`,
+//! `<extension>`, `<deformable>`, frames, mocap bodies, the implicit and
+//! implicitfast integrators, the PGS and CG solvers, non-zero `density`,
+//! `viscosity`, `wind`, the `o_solref`/`o_solimp`/`o_friction` overrides,
+//! noslip, flags other than their default where horde has no bit for them,
+//! free-joint alignment, and every dynamics-relevant attribute not listed
+//! above, e.g. `springdamper`, `forcerange`, `gravcomp`, `surfacevel`,
+//! `fluidshape`); values of the wrong arity or not finite (a fixed-size
+//! attribute such as `pos` must have exactly its count; MuJoCo would pad a
+//! short one); a reference to a missing joint, material or default class;
+//! negative mass, density or inertia (MuJoCo silently clamps a negative
+//! `<inertial mass>` to 0); inertia violating A + B >= C without
+//! `balanceinertia`; a zero joint axis or quaternion; repeated names;
+//! documents with a DTD (so entity-expansion bombs are refused before any
+//! expansion).
 
 mod compile;
 mod error;
