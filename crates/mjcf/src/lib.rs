@@ -126,7 +126,8 @@
 //! `viscosity`, `wind`, the `o_solref`/`o_solimp`/`o_friction` overrides,
 //! noslip, flags other than their default where horde has no bit for them,
 //! free-joint alignment, and every dynamics-relevant attribute not listed
-//! above, e.g. `springdamper`, `forcerange`, `gravcomp`, `surfacevel`,
+//! above, e.g. polynomial joint `damping`/`stiffness` (2 to 4 values),
+//! `springdamper`, `forcerange`, `gravcomp`, `surfacevel`,
 //! `fluidshape`); values of the wrong arity or not finite (a fixed-size
 //! attribute such as `pos` must have exactly its count; MuJoCo would pad a
 //! short one); a reference to a missing joint, material or default class;

@@ -652,9 +652,9 @@ fn read_joint(ctx: &Ctx, node: Node, j: &mut JointSpec, in_default: bool) -> Res
             }
             "pos" => j.pos = fixed(ctx, node, &a)?,
             "axis" => j.axis = fixed(ctx, node, &a)?,
-            "damping" => j.damping = scalar(ctx, node, &a)?,
+            "damping" => j.damping = linear_coefficient(ctx, node, &a)?,
             "armature" => j.armature = scalar(ctx, node, &a)?,
-            "stiffness" => j.stiffness = scalar(ctx, node, &a)?,
+            "stiffness" => j.stiffness = linear_coefficient(ctx, node, &a)?,
             "springref" => j.springref = scalar(ctx, node, &a)?,
             "ref" => j.ref_ = scalar(ctx, node, &a)?,
             "range" => j.range = fixed(ctx, node, &a)?,
@@ -674,6 +674,23 @@ fn read_joint(ctx: &Ctx, node: Node, j: &mut JointSpec, in_default: bool) -> Res
         }
     }
     no_children(ctx, node, &[])
+}
+
+/// Joint `damping` / `stiffness`: MuJoCo 4 accepts up to 3 more values,
+/// polynomial coefficients (`dof_dampingpoly`, `jnt_stiffnesspoly`) that
+/// horde does not model yet.
+fn linear_coefficient(ctx: &Ctx, node: Node, attr: &Attribute) -> Result<f64> {
+    let n = attr.value().split_ascii_whitespace().count();
+    if (2..=4).contains(&n) {
+        numbers(ctx, node, attr)?;
+        return Err(ctx.attr_err(
+            ErrorKind::Unsupported,
+            node,
+            attr,
+            "polynomial coefficients (more than one value) are not supported yet",
+        ));
+    }
+    scalar(ctx, node, attr)
 }
 
 /// A `<freejoint>`: a free joint that, as in MuJoCo, takes nothing from the

@@ -174,19 +174,19 @@ fn unknown_attribute() {
 
 #[test]
 fn wrong_arity() {
-    let xml = model("", r#"<joint name="k" damping="a b"/>"#, "");
+    let xml = model("", r#"<joint name="k" armature="a b"/>"#, "");
     let msg = expect(
         &xml,
         ErrorKind::BadValue,
-        "damping=",
+        "armature=",
         "joint",
-        Some("damping"),
+        Some("armature"),
         "expected 1 number",
     );
-    let line = line_of(&xml, "damping=");
+    let line = line_of(&xml, "armature=");
     assert_eq!(
         msg,
-        format!("bad.xml:{line}: <joint> attribute 'damping': expected 1 number, got \"a b\"")
+        format!("bad.xml:{line}: <joint> attribute 'armature': expected 1 number, got \"a b\"")
     );
     let xml = model("", r#"<body pos="1 2"/>"#, "");
     expect(
@@ -651,6 +651,10 @@ fn joint_constraint_attributes() {
         Some("margin"),
         "expected a number",
     );
+    let xml = model("", r#"<joint name="k" damping="1 0.5"/>"#, "");
+    unsupported(&xml, "damping=", "joint", Some("damping"));
+    let xml = model("", r#"<joint name="k" stiffness="1 2 3 4"/>"#, "");
+    unsupported(&xml, "stiffness=", "joint", Some("stiffness"));
     let xml = model("", r#"<joint name="k" springdamper="1 1"/>"#, "");
     unsupported(&xml, "springdamper", "joint", Some("springdamper"));
     let xml = model("", r#"<joint name="k" actuatorfrcrange="-1 1"/>"#, "");
