@@ -4,6 +4,7 @@
 
 use anyhow::Context;
 use horde_physics::conformance::{replay, Fixture, Report};
+use horde_physics::conformance_v2::{is_v2, replay_v2, FixtureV2, ReportV2};
 use horde_physics::{F32x16, F64x8};
 use std::path::PathBuf;
 
@@ -30,12 +31,54 @@ pub struct Args {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Format-2 tolerances `qpos,qvel,qacc` for the one-step errors (the
+    /// snapshots' efc_force and qacc use the qacc bound); the exit status is
+    /// 1 when a figure is above them, or when a snapshot's number of
+    /// constraint rows differs from MuJoCo's. Default: 10x the fixtures'
+    /// "converged vs default" figure with floors 1e-10 (qpos, qvel) and
+    /// 1e-8 (qacc) in f64; 1e-5, 1e-4, 1e-2 in f32.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    pub tol: Option<Vec<f64>>,
+}
+
+/// The fixtures README's "converged vs default" figures (qpos, qvel, qacc)
+/// per model, MuJoCo 4.0.1.
+const CONVERGED: &[(&str, [f64; 3])] = &[
+    ("limits_arm", [3.3e-11, 5.0e-10, 9.9e-07]),
+    ("inverted_pendulum", [3.4e-09, 1.4e-07, 2.3e-07]),
+    ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
+    ("reacher", [0.0, 9.9e-17, 1.9e-16]),
+    ("ball_chain", [0.0, 0.0, 0.0]),
+    ("half_cheetah", [5.9e-16, 3.9e-15, 3.5e-16]),
+    ("hopper", [1.1e-17, 1.3e-16, 1.0e-15]),
+    ("walker2d_v5", [1.3e-16, 2.0e-15, 7.8e-15]),
+    ("ant", [1.7e-16, 1.6e-16, 2.5e-16]),
+    ("drop_scene", [5.7e-09, 1.5e-07, 2.6e-07]),
+];
+
+/// The default format-2 tolerances for a model and precision.
+pub fn default_tol(model: &str, f32: bool) -> [f64; 3] {
+    if f32 {
+        return [1e-5, 1e-4, 1e-2];
+    }
+    let c = CONVERGED
+        .iter()
+        .find(|(n, _)| *n == model)
+        .map_or([0.0; 3], |(_, c)| *c);
+    [
+        (10.0 * c[0]).max(1e-10),
+        (10.0 * c[1]).max(1e-10),
+        (10.0 * c[2]).max(1e-8),
+    ]
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.fixture)
         .with_context(|| format!("cannot read fixture {}", args.fixture.display()))?;
+    if is_v2(&text) {
+        return run_v2(&args, &text);
+    }
     let fixture = Fixture::parse(&text)
         .with_context(|| format!("cannot load fixture {}", args.fixture.display()))?;
     let model = horde_mjcf::load_file(&args.model)
@@ -94,4 +137,106 @@ fn print_table(args: &Args, f: &Fixture, r: &Report) {
     ] {
         println!("  {k:<13} {x:<14.3e} {y:.3e}");
     }
+}
+
+fn run_v2(args: &Args, text: &str) -> anyhow::Result<()> {
+    let fixture = FixtureV2::parse(text)
+        .with_context(|| format!("cannot load fixture {}", args.fixture.display()))?;
+    let model = horde_mjcf::load_file(&args.model)
+        .with_context(|| format!("cannot compile model {}", args.model.display()))?;
+    let f32 = args.precision == Precision::F32;
+    let report = if f32 {
+        replay_v2::<F32x16>(&model, &fixture)
+    } else {
+        replay_v2::<F64x8>(&model, &fixture)
+    }
+    .with_context(|| {
+        format!(
+            "cannot replay {} on {}",
+            args.fixture.display(),
+            args.model.display()
+        )
+    })?;
+    let tol = match &args.tol {
+        Some(t) => [t[0], t[1], t[2]],
+        None => default_tol(&fixture.model, f32),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print_table_v2(args, &report, tol);
+    }
+    let failures = failures_v2(&report, tol, f32);
+    if !failures.is_empty() {
+        anyhow::bail!(
+            "{} is beyond tolerance: {}",
+            args.fixture.display(),
+            failures.join("; ")
+        );
+    }
+    Ok(())
+}
+
+/// What of a format-2 report is beyond `tol` (qpos, qvel, qacc).
+pub fn failures_v2(r: &ReportV2, tol: [f64; 3], f32: bool) -> Vec<String> {
+    let mut out = Vec::new();
+    let o = &r.one_step;
+    for (k, v, t) in [
+        ("one-step qpos", o.qpos, tol[0]),
+        ("one-step qvel", o.qvel, tol[1]),
+        ("one-step qacc", o.qacc, tol[2]),
+    ] {
+        if v.is_nan() || v > t {
+            out.push(format!("{k} {v:.3e} > {t:.1e}"));
+        }
+    }
+    let s = &r.snapshots;
+    if !f32 && (s.nefc_mismatch > 0 || s.ncon_mismatch > 0) {
+        out.push(format!(
+            "{} snapshots with another number of rows, {} with another number of contacts",
+            s.nefc_mismatch, s.ncon_mismatch
+        ));
+    }
+    out
+}
+
+fn print_table_v2(args: &Args, r: &ReportV2, tol: [f64; 3]) {
+    println!(
+        "{} on {} ({}): format 2, {} cases x {} steps",
+        args.fixture.display(),
+        args.model.display(),
+        r.precision,
+        r.cases,
+        r.steps
+    );
+    println!("scaled error = |error| / max(1, max |reference|), max over cases and steps");
+    let (o, t) = (&r.one_step, &r.trajectory.max_scaled_error_50);
+    println!("               one step   (tolerance)   free rollout, steps 1-50");
+    for (k, a, tl, b) in [
+        ("qpos", o.qpos, tol[0], t.qpos),
+        ("qvel", o.qvel, tol[1], t.qvel),
+        ("qacc", o.qacc, tol[2], t.qacc),
+    ] {
+        println!("  {k:<11} {a:<10.3e} ({tl:<9.1e})   {b:.3e}");
+    }
+    let s = &r.snapshots;
+    println!(
+        "snapshots: {} (nefc mismatch {}, ncon mismatch {}, row ids mismatch {}, state mismatch {})",
+        s.count, s.nefc_mismatch, s.ncon_mismatch, s.efc_id_mismatch, s.efc_state_mismatch
+    );
+    println!(
+        "  efc_force {:.3e}  qacc {:.3e}  qacc_smooth {:.3e}  efc_pos {:.3e}  efc_D {:.3e}  efc_R {:.3e}  efc_aref {:.3e}  qfrc_constraint {:.3e}",
+        s.max_efc_force_error,
+        s.max_qacc_error,
+        s.max_qacc_smooth_error,
+        s.max_efc_pos_error,
+        s.max_efc_D_error,
+        s.max_efc_R_error,
+        s.max_efc_aref_error,
+        s.max_qfrc_constraint_error
+    );
+    println!(
+        "solver iterations per step: mean {:.2}, max {}",
+        r.solver_iterations.mean, r.solver_iterations.max
+    );
 }

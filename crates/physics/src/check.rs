@@ -1,7 +1,7 @@
 //! What the engine can simulate: [`Model::check_supported`] and the errors
 //! it reports.
 
-use crate::model::{Integrator, JointType, Model};
+use crate::model::{JointType, Model};
 
 /// Errors of the physics crate.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -21,6 +21,61 @@ fn invalid(msg: String) -> PhysicsError {
     PhysicsError::InvalidModel(msg)
 }
 
+/// The solver's impedance needs an integer sigmoid power (MuJoCo's
+/// `mju_pow` for a fractional power is not reproduced lane by lane).
+fn check_solimp(s: &[f64; 5], what: &str) -> Result<(), PhysicsError> {
+    if s.iter().any(|x| !x.is_finite()) {
+        return Err(invalid(format!("{what} {s:?} is not finite")));
+    }
+    let p = s[4].max(1.0);
+    if p.fract() != 0.0 || p > 64.0 {
+        return Err(PhysicsError::Unsupported(format!(
+            "{what} has power {}: only integer powers up to 64 are simulated",
+            s[4]
+        )));
+    }
+    Ok(())
+}
+
+impl Model {
+    /// The first pair of geoms (by id) that MuJoCo's collision filters
+    /// would let touch: contype/conaffinity compatible, different bodies
+    /// of different weld groups, not parent and child (unless the
+    /// filterparent flag is disabled), and not both in the world; with the
+    /// contact flag or the whole constraint solver disabled, none.
+    pub fn first_collidable_pair(&self) -> Option<(usize, usize)> {
+        use crate::model::disable;
+        let m = self;
+        if m.opt.disabled(disable::CONTACT) || m.opt.disabled(disable::CONSTRAINT) {
+            return None;
+        }
+        let filterparent = !m.opt.disabled(disable::FILTERPARENT);
+        for g1 in 0..m.ngeom {
+            for g2 in g1 + 1..m.ngeom {
+                let (c1, a1) = (m.geom_contype[g1], m.geom_conaffinity[g1]);
+                let (c2, a2) = (m.geom_contype[g2], m.geom_conaffinity[g2]);
+                if c1 & a2 == 0 && c2 & a1 == 0 {
+                    continue;
+                }
+                let (b1, b2) = (m.geom_bodyid[g1], m.geom_bodyid[g2]);
+                let (w1, w2) = (m.body_weldid[b1], m.body_weldid[b2]);
+                if w1 == w2 {
+                    continue;
+                }
+                let (p1, p2) = (
+                    m.body_weldid[m.body_parentid[w1]],
+                    m.body_weldid[m.body_parentid[w2]],
+                );
+                if filterparent && w1 != 0 && w2 != 0 && (w1 == p2 || w2 == p1) {
+                    continue;
+                }
+                return Some((g1, g2));
+            }
+        }
+        None
+    }
+}
+
 impl Model {
     /// Checks that the engine can simulate this model faithfully: array
     /// sizes agree with `nq`/`nv`/`nu`/`nbody`/`njnt`/`ngeom`, bodies are
@@ -32,7 +87,7 @@ impl Model {
     /// says so.
     pub fn check_supported(&self) -> Result<(), PhysicsError> {
         let m = self;
-        let sizes: [(&str, usize, usize); 38] = [
+        let sizes: [(&str, usize, usize); 53] = [
             ("body_parentid", m.body_parentid.len(), m.nbody),
             ("body_rootid", m.body_rootid.len(), m.nbody),
             ("body_weldid", m.body_weldid.len(), m.nbody),
@@ -57,6 +112,21 @@ impl Model {
             ("jnt_limited", m.jnt_limited.len(), m.njnt),
             ("jnt_range", m.jnt_range.len(), m.njnt),
             ("jnt_name", m.jnt_name.len(), m.njnt),
+            ("jnt_margin", m.jnt_margin.len(), m.njnt),
+            ("jnt_solref", m.jnt_solref.len(), m.njnt),
+            ("jnt_solimp", m.jnt_solimp.len(), m.njnt),
+            ("dof_frictionloss", m.dof_frictionloss.len(), m.nv),
+            ("dof_solref", m.dof_solref.len(), m.nv),
+            ("dof_solimp", m.dof_solimp.len(), m.nv),
+            ("geom_condim", m.geom_condim.len(), m.ngeom),
+            ("geom_priority", m.geom_priority.len(), m.ngeom),
+            ("geom_friction", m.geom_friction.len(), m.ngeom),
+            ("geom_solmix", m.geom_solmix.len(), m.ngeom),
+            ("geom_solref", m.geom_solref.len(), m.ngeom),
+            ("geom_solimp", m.geom_solimp.len(), m.ngeom),
+            ("geom_margin", m.geom_margin.len(), m.ngeom),
+            ("geom_gap", m.geom_gap.len(), m.ngeom),
+            ("geom_rbound", m.geom_rbound.len(), m.ngeom),
             ("qpos0", m.qpos0.len(), m.nq),
             ("qpos_spring", m.qpos_spring.len(), m.nq),
             ("dof_bodyid", m.dof_bodyid.len(), m.nv),
@@ -82,22 +152,18 @@ impl Model {
         if m.nbody == 0 {
             return Err(invalid("nbody = 0: the world body is missing".into()));
         }
-        if m.opt.integrator != Integrator::Euler {
-            return Err(PhysicsError::Unsupported(format!(
-                "integrator {:?} (only Euler is implemented)",
-                m.opt.integrator
-            )));
-        }
         if m.opt.timestep.is_nan() || m.opt.timestep <= 0.0 || m.opt.timestep.is_infinite() {
             return Err(invalid(format!(
                 "timestep {} must be positive",
                 m.opt.timestep
             )));
         }
-        if m.nq != m.nv || m.njnt != m.nv {
-            return Err(PhysicsError::Unsupported(format!(
-                "nq = {}, nv = {}, njnt = {}: only 1-dof joints (hinge, slide) are supported",
-                m.nq, m.nv, m.njnt
+        let nq: usize = m.jnt_type.iter().map(|t| t.nq()).sum();
+        let nv: usize = m.jnt_type.iter().map(|t| t.nv()).sum();
+        if nq != m.nq || nv != m.nv {
+            return Err(invalid(format!(
+                "the joints have {nq} coordinates and {nv} dofs, but nq = {}, nv = {}",
+                m.nq, m.nv
             )));
         }
         for i in 1..m.nbody {
@@ -123,7 +189,12 @@ impl Model {
                     "body {i}: joints must be numbered body by body (jntadr {adr}, expected {next_jnt})"
                 )));
             }
-            if m.body_dofnum[i] != num || (num > 0 && m.body_dofadr[i] != adr) {
+            let dofs: usize = (adr..adr + num)
+                .map(|j| m.jnt_type.get(j).map_or(0, |t| t.nv()))
+                .sum();
+            if m.body_dofnum[i] != dofs
+                || (num > 0 && m.jnt_dofadr.get(adr) != Some(&m.body_dofadr[i]))
+            {
                 return Err(invalid(format!("body {i}: dofs do not match its joints")));
             }
             next_jnt += num;
@@ -134,20 +205,14 @@ impl Model {
                 m.njnt
             )));
         }
+        let (mut qadr, mut dadr) = (0, 0);
         for j in 0..m.njnt {
             let name = &m.jnt_name[j];
-            match m.jnt_type[j] {
-                JointType::Hinge | JointType::Slide => {}
-                JointType::Free | JointType::Ball => {
-                    return Err(PhysicsError::Unsupported(format!(
-                        "joint {j} ({name:?}) is a {} joint: only hinge and slide joints are simulated yet",
-                        m.jnt_type[j].as_str()
-                    )))
-                }
-            }
-            if m.jnt_qposadr[j] != j || m.jnt_dofadr[j] != j {
+            let t = m.jnt_type[j];
+            if m.jnt_qposadr[j] != qadr || m.jnt_dofadr[j] != dadr {
                 return Err(invalid(format!(
-                    "joint {j} ({name:?}): qposadr/dofadr must equal the joint id for 1-dof joints"
+                    "joint {j} ({name:?}): qposadr/dofadr {}/{} should be {qadr}/{dadr}",
+                    m.jnt_qposadr[j], m.jnt_dofadr[j]
                 )));
             }
             let b = m.jnt_bodyid[j];
@@ -157,20 +222,61 @@ impl Model {
             {
                 return Err(invalid(format!("joint {j} ({name:?}) has bodyid {b}")));
             }
-            if m.dof_bodyid[j] != b || m.dof_jntid[j] != j {
-                return Err(invalid(format!("dof {j} does not belong to joint {j}")));
+            if t == JointType::Free && m.body_jntnum[b] != 1 {
+                return Err(invalid(format!(
+                    "joint {j} ({name:?}) is a free joint sharing body {b} with other joints"
+                )));
+            }
+            for d in dadr..dadr + t.nv() {
+                if m.dof_bodyid[d] != b || m.dof_jntid[d] != j {
+                    return Err(invalid(format!("dof {d} does not belong to joint {j}")));
+                }
+            }
+            if m.jnt_stiffness[j] != 0.0 && matches!(t, JointType::Free | JointType::Ball) {
+                return Err(PhysicsError::Unsupported(format!(
+                    "joint {j} ({name:?}) is a {} joint with stiffness {}: springs on ball and free joints are not simulated yet",
+                    t.as_str(),
+                    m.jnt_stiffness[j]
+                )));
+            }
+            if m.jnt_limited[j] && matches!(t, JointType::Free | JointType::Ball) {
+                return Err(PhysicsError::Unsupported(format!(
+                    "joint {j} ({name:?}) is a limited {} joint: ball joint limits are not simulated yet",
+                    t.as_str()
+                )));
             }
             if m.jnt_limited[j] {
-                return Err(PhysicsError::Unsupported(format!(
-                    "joint {j} ({name:?}) is limited (jnt_limited): joint limits are not enforced by this engine yet"
-                )));
+                let [lo, hi] = m.jnt_range[j];
+                if lo.is_nan() || hi.is_nan() || lo >= hi || !m.jnt_margin[j].is_finite() {
+                    return Err(invalid(format!(
+                        "joint {j} ({name:?}) has range [{lo}, {hi}], margin {}",
+                        m.jnt_margin[j]
+                    )));
+                }
+                check_solimp(
+                    &m.jnt_solimp[j],
+                    &format!("joint {j} ({name:?}) solimplimit"),
+                )?;
             }
-            let a = m.jnt_axis[j];
-            let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-            if (n - 1.0).abs() >= 1e-9 || n.is_nan() {
-                return Err(invalid(format!(
-                    "joint {j} ({name:?}) axis {a:?} is not a unit vector"
-                )));
+            if matches!(t, JointType::Hinge | JointType::Slide) {
+                let a = m.jnt_axis[j];
+                let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                if (n - 1.0).abs() >= 1e-9 || n.is_nan() {
+                    return Err(invalid(format!(
+                        "joint {j} ({name:?}) axis {a:?} is not a unit vector"
+                    )));
+                }
+            }
+            qadr += t.nq();
+            dadr += t.nv();
+        }
+        for d in 0..m.nv {
+            let f = m.dof_frictionloss[d];
+            if f.is_nan() || f < 0.0 || f.is_infinite() {
+                return Err(invalid(format!("dof {d} has frictionloss {f}")));
+            }
+            if f > 0.0 {
+                check_solimp(&m.dof_solimp[d], &format!("dof {d} solimpfriction"))?;
             }
         }
         // dof_parentid must be the last dof of the nearest ancestor with dofs.
@@ -195,13 +301,18 @@ impl Model {
                 )));
             }
         }
-        for g in 0..m.ngeom {
-            if m.geom_contype[g] != 0 || m.geom_conaffinity[g] != 0 {
-                return Err(PhysicsError::Unsupported(format!(
-                    "geom {g} ({:?}) has contype {} / conaffinity {}: contacts are not simulated by this engine yet (set both to 0)",
-                    m.geom_name[g], m.geom_contype[g], m.geom_conaffinity[g]
-                )));
-            }
+        if let Some((g1, g2)) = m.first_collidable_pair() {
+            return Err(PhysicsError::Unsupported(format!(
+                "geoms {g1} ({:?}) and {g2} ({:?}) can collide (contype/conaffinity): contacts are not simulated by this engine yet",
+                m.geom_name[g1], m.geom_name[g2]
+            )));
+        }
+        let ntree = (1..m.nbody).filter(|&i| m.body_parentid[i] == 0).count();
+        if ntree > crate::solver::MAX_TREES {
+            return Err(PhysicsError::Unsupported(format!(
+                "{ntree} kinematic trees: at most {} are supported",
+                crate::solver::MAX_TREES
+            )));
         }
         for a in 0..m.nu {
             if m.actuator_trnid[a] >= m.njnt {

@@ -1,34 +1,40 @@
 //! [`Consts`]: the model's constants converted once to the number type of
 //! the step (a per-precision constant cache), plus the model's static
-//! structure (tree topology, which offsets are exactly zero or identity) so
+//! structure (tree topology, the sparse layout of `qM`, which offsets are
+//! exactly zero or identity, the fixed list of possible constraint rows) so
 //! that the step skips work that is exactly a no-op.
 
-use crate::model::{JointType, Model};
+use crate::model::{disable, Integrator, JointType, Model};
 use crate::real::Real;
+use crate::setconst::SetConst;
 
 /// MuJoCo's `mjMINVAL`.
 pub const MINVAL: f64 = 1e-15;
 
-/// One joint (= one dof, hinge or slide) in step-ready form.
+/// One joint in step-ready form.
 #[derive(Clone, Debug)]
 pub struct JointC<R: Real> {
     /// jnt_type
-    pub hinge: bool,
+    pub jtype: JointType,
+    /// jnt_qposadr
+    pub qposadr: usize,
+    /// jnt_dofadr
+    pub dofadr: usize,
     /// jnt_pos (body frame)
     pub pos: [R; 3],
     /// `jnt_pos == 0` exactly (the anchor is the body origin)
     pub pos_zero: bool,
     /// jnt_axis (body frame, unit)
     pub axis: [R; 3],
-    /// qpos0 of the joint's coordinate
+    /// qpos0 of a hinge/slide coordinate
     pub qpos0: R,
-    /// `qpos0 == 0` exactly
+    /// `qpos0 == 0` exactly (hinge/slide)
     pub qpos0_zero: bool,
-    /// jnt_stiffness
+    /// jnt_stiffness (hinge/slide)
     pub stiffness: R,
-    /// `jnt_stiffness != 0`
+    /// `jnt_stiffness != 0` and springs enabled
     pub has_stiffness: bool,
-    /// qpos_spring (springref)
+    /// qpos_spring of a hinge/slide coordinate (springref)
     pub qpos_spring: R,
 }
 
@@ -39,10 +45,16 @@ pub struct BodyC<R: Real> {
     pub parent: usize,
     /// body_rootid
     pub root: usize,
-    /// first dof (= first joint) of the body
+    /// first joint of the body
+    pub jntadr: usize,
+    /// number of joints
+    pub jntnum: usize,
+    /// first dof of the body
     pub dofadr: usize,
-    /// number of dofs (= joints)
+    /// number of dofs
     pub dofnum: usize,
+    /// the body has exactly one joint, a free joint
+    pub free: bool,
     /// body_pos
     pub pos: [R; 3],
     /// `body_pos == 0` exactly
@@ -70,16 +82,92 @@ pub struct BodyC<R: Real> {
 /// One motor actuator in step-ready form.
 #[derive(Clone, Debug)]
 pub struct ActC<R: Real> {
-    /// the dof driven (dof of `actuator_trnid`)
+    /// the dof driven (first dof of the joint of `actuator_trnid`)
     pub dof: usize,
     /// actuator_gear
     pub gear: R,
-    /// actuator_ctrllimited
+    /// actuator_ctrllimited and clamping enabled
     pub limited: bool,
     /// actuator_ctrlrange
     pub lo: R,
     /// actuator_ctrlrange
     pub hi: R,
+}
+
+/// Kind of a possible constraint row (MuJoCo's `mjtConstraint` subset).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowKind {
+    /// `mjCNSTR_FRICTION_DOF`: dry friction of one dof (always active).
+    FrictionDof,
+    /// `mjCNSTR_LIMIT_JOINT`, lower side of a hinge/slide range.
+    LimitLower,
+    /// `mjCNSTR_LIMIT_JOINT`, upper side of a hinge/slide range.
+    LimitUpper,
+}
+
+impl RowKind {
+    /// MuJoCo's `efc_type` name (as the fixtures spell it).
+    pub fn efc_type(self) -> &'static str {
+        match self {
+            RowKind::FrictionDof => "friction_dof",
+            RowKind::LimitLower | RowKind::LimitUpper => "limit_joint",
+        }
+    }
+}
+
+/// One possible constraint row of the model, in MuJoCo's order (friction
+/// loss rows by dof, then limit rows by joint, lower side first). A row's
+/// Jacobian is `jac` at dof `dof` (the joint-space rows touch one dof).
+/// In a world a row is present or absent (masked) at each step; absent
+/// rows carry zero force and are ignored by the solver.
+#[derive(Clone, Debug)]
+pub struct RowC<R: Real> {
+    /// kind of row
+    pub kind: RowKind,
+    /// efc_id: the dof (friction) or joint (limit)
+    pub id: usize,
+    /// the dof the row acts on
+    pub dof: usize,
+    /// the row's Jacobian entry at `dof` (+1 friction, +1 lower, -1 upper)
+    pub jac: R,
+    /// the qpos coordinate of a limit row
+    pub qposadr: usize,
+    /// the range bound of a limit row
+    pub bound: R,
+    /// efc_margin (limit rows; 0 for friction)
+    pub margin: R,
+    /// efc_frictionloss (friction rows; 0 for limits)
+    pub frictionloss: R,
+    /// the constraint tree (island unit) the row belongs to
+    pub tree: usize,
+    /// `B`: reference damping coefficient (mj_makeImpedance's KBIP[1])
+    pub b: R,
+    /// `K`: reference stiffness coefficient (KBIP[0]; 0 for friction)
+    pub k: R,
+    /// impedance parameters (getsolparam's clamped solimp)
+    pub solimp: [R; 5],
+    /// the impedance is flat (solimp[0] == solimp[1] or width <= mjMINVAL):
+    /// `imp` is the constant `imp_flat`
+    pub imp_is_flat: bool,
+    /// 0.5 (dmin + dmax)
+    pub imp_flat: R,
+    /// solimp[4], the sigmoid's power (1 = linear)
+    pub power: f64,
+    /// `diagApprox`: dof_invweight0 of the row's dof
+    pub diag_a: R,
+}
+
+/// A constraint tree: a subtree of the world with dofs, the unit of
+/// MuJoCo's constraint islands (with only joint-space rows, every island
+/// is one tree). Its dofs are contiguous.
+#[derive(Clone, Debug)]
+pub struct TreeC {
+    /// first dof
+    pub dof0: usize,
+    /// one past the last dof
+    pub dof1: usize,
+    /// rows of this tree (indices into `Consts::rows`), in row order
+    pub rows: Vec<usize>,
 }
 
 /// The model's constants converted to `R` once, and its static structure.
@@ -97,17 +185,29 @@ pub struct Consts<R: Real> {
     pub nbody: usize,
     /// per body (world = index 0, unused)
     pub body: Vec<BodyC<R>>,
-    /// per joint = per dof
+    /// per joint
     pub jnt: Vec<JointC<R>>,
     /// dof_bodyid
     pub dof_bodyid: Vec<usize>,
+    /// dof_jntid
+    pub dof_jntid: Vec<usize>,
     /// dof_parentid, `usize::MAX` for none
     pub dof_parentid: Vec<usize>,
-    /// ancestors of each dof, itself first, then parent, grandparent, ...
-    pub dof_chain: Vec<Vec<usize>>,
+    /// M_adr: start of dof `i`'s row of `qM` (sparse, MuJoCo's legacy
+    /// layout: the diagonal `M(i, i)` first, then `M(i, j)` for the
+    /// ancestors `j` of `i`, nearest first) (nv)
+    pub m_adr: Vec<usize>,
+    /// number of entries of each row of `qM`: 1 + the number of ancestors
+    /// (nv)
+    pub m_num: Vec<usize>,
+    /// the column of each entry of `qM` (nM): row `i`'s columns are `i`,
+    /// its parent, grandparent, ...
+    pub m_col: Vec<usize>,
+    /// nM: number of stored entries of `qM`
+    pub nm: usize,
     /// dof_damping
     pub dof_damping: Vec<R>,
-    /// dof_damping != 0
+    /// dof_damping != 0 and dampers enabled
     pub dof_has_damping: Vec<bool>,
     /// dof_armature
     pub dof_armature: Vec<R>,
@@ -121,20 +221,61 @@ pub struct Consts<R: Real> {
     pub timestep: R,
     /// opt.timestep in f64 (for `time`)
     pub timestep_f64: f64,
-    /// -opt.gravity (the world's spatial acceleration, linear part)
+    /// -opt.gravity (the world's spatial acceleration, linear part; zero
+    /// when gravity is disabled)
     pub neg_gravity: [R; 3],
     /// eulerdamp enabled and some dof_damping > 0: the Euler step solves
     /// with M + h diag(damping)
     pub implicit_damping: bool,
+    /// the integrator
+    pub integrator: Integrator,
+    /// the model has ball or free joints (quaternion coordinates)
+    pub has_quat: bool,
+    /// possible constraint rows, MuJoCo's order
+    pub rows: Vec<RowC<R>>,
+    /// constraint trees (the island units); only trees with rows
+    pub trees: Vec<TreeC>,
+    /// `0..rows.len()` (the monolithic solve's row list)
+    pub all_rows: Vec<usize>,
+    /// the tree of each dof (`usize::MAX` for none)
+    pub dof_tree: Vec<usize>,
+    /// opt.iterations
+    pub iterations: usize,
+    /// opt.tolerance
+    pub tolerance: R,
+    /// opt.tolerance * opt.ls_tolerance (the line search's tolerance)
+    pub ls_tolerance: R,
+    /// opt.ls_iterations
+    pub ls_iterations: usize,
+    /// warm start enabled
+    pub warmstart: bool,
+    /// island discovery enabled (per-tree solves with their own scale)
+    pub islands: bool,
+    /// 1 / (stat.meaninertia * max(1, nv)): the monolithic solver's scale
+    pub solver_scale: R,
+    /// dof_invweight0 (nv), f64
+    pub dof_invweight0: Vec<f64>,
+    /// stat.meaninertia, f64
+    pub meaninertia: f64,
 }
 
 impl<R: Real> Consts<R> {
-    /// Converts `m`'s constants to `R`. `m` must have passed
-    /// [`Model::check_supported`].
+    /// Converts `m`'s constants to `R` and derives the constraint rows.
+    /// `m` must have passed [`Model::check_supported`].
     pub fn new(m: &Model) -> Self {
+        let mut c = Self::smooth_only(m);
+        let sc = crate::setconst::setconst(m);
+        c.add_constraints(m, &sc);
+        c
+    }
+
+    /// The constants of the smooth dynamics only (no constraint rows):
+    /// what `setconst` needs to run the position stages at `qpos0`.
+    pub(crate) fn smooth_only(m: &Model) -> Self {
         let sp = R::splat;
         let v3 = |a: [f64; 3]| [sp(a[0]), sp(a[1]), sp(a[2])];
         let v4 = |a: [f64; 4]| [sp(a[0]), sp(a[1]), sp(a[2]), sp(a[3])];
+        let opt = &m.opt;
         let mut subtree = m.body_mass.clone();
         for i in (1..m.nbody).rev() {
             let p = m.body_parentid[i];
@@ -144,8 +285,11 @@ impl<R: Real> Consts<R> {
             .map(|i| BodyC {
                 parent: m.body_parentid[i],
                 root: m.body_rootid[i],
+                jntadr: m.body_jntadr[i],
+                jntnum: m.body_jntnum[i],
                 dofadr: m.body_dofadr[i],
                 dofnum: m.body_dofnum[i],
+                free: m.body_jntnum[i] == 1 && m.jnt_type[m.body_jntadr[i]] == JointType::Free,
                 pos: v3(m.body_pos[i]),
                 pos_zero: m.body_pos[i] == [0.0; 3],
                 quat: v4(m.body_quat[i]),
@@ -163,19 +307,24 @@ impl<R: Real> Consts<R> {
                 has_subtreemass: subtree[i] >= MINVAL,
             })
             .collect();
+        let springs = !opt.disabled(disable::SPRING);
+        let dampers = !opt.disabled(disable::DAMPER);
         let jnt = (0..m.njnt)
             .map(|j| {
                 let q = m.jnt_qposadr[j];
+                let one = matches!(m.jnt_type[j], JointType::Hinge | JointType::Slide);
                 JointC {
-                    hinge: m.jnt_type[j] == JointType::Hinge,
+                    jtype: m.jnt_type[j],
+                    qposadr: q,
+                    dofadr: m.jnt_dofadr[j],
                     pos: v3(m.jnt_pos[j]),
                     pos_zero: m.jnt_pos[j] == [0.0; 3],
                     axis: v3(m.jnt_axis[j]),
-                    qpos0: sp(m.qpos0[q]),
-                    qpos0_zero: m.qpos0[q] == 0.0,
+                    qpos0: sp(if one { m.qpos0[q] } else { 0.0 }),
+                    qpos0_zero: !one || m.qpos0[q] == 0.0,
                     stiffness: sp(m.jnt_stiffness[j]),
-                    has_stiffness: m.jnt_stiffness[j] != 0.0,
-                    qpos_spring: sp(m.qpos_spring[q]),
+                    has_stiffness: springs && one && m.jnt_stiffness[j] != 0.0,
+                    qpos_spring: sp(if one { m.qpos_spring[q] } else { 0.0 }),
                 }
             })
             .collect();
@@ -184,28 +333,40 @@ impl<R: Real> Consts<R> {
             .iter()
             .map(|p| p.unwrap_or(usize::MAX))
             .collect();
-        let dof_chain = (0..m.nv)
-            .map(|i| {
-                let mut c = vec![i];
-                let mut j = dof_parentid[i];
-                while j != usize::MAX {
-                    c.push(j);
-                    j = dof_parentid[j];
+        let (mut m_adr, mut m_num, mut m_col) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..m.nv {
+            m_adr.push(m_col.len());
+            let mut j = i;
+            loop {
+                m_col.push(j);
+                j = dof_parentid[j];
+                if j == usize::MAX {
+                    break;
                 }
-                c
-            })
-            .collect();
-        let h = m.opt.timestep;
+            }
+            m_num.push(m_col.len() - m_adr[i]);
+        }
+        let h = opt.timestep;
+        let clamp = !opt.disabled(disable::CLAMPCTRL);
         let act = (0..m.nu)
             .map(|a| ActC {
                 dof: m.jnt_dofadr[m.actuator_trnid[a]],
                 gear: sp(m.actuator_gear[a]),
-                limited: m.actuator_ctrllimited[a],
+                limited: clamp && m.actuator_ctrllimited[a],
                 lo: sp(m.actuator_ctrlrange[a][0]),
                 hi: sp(m.actuator_ctrlrange[a][1]),
             })
             .collect();
-        let g = m.opt.gravity;
+        let g = if opt.disabled(disable::GRAVITY) {
+            [0.0; 3]
+        } else {
+            opt.gravity
+        };
+        let dof_damping: Vec<f64> = if dampers {
+            m.dof_damping.clone()
+        } else {
+            vec![0.0; m.nv]
+        };
         Consts {
             nq: m.nq,
             nv: m.nv,
@@ -214,18 +375,197 @@ impl<R: Real> Consts<R> {
             body,
             jnt,
             dof_bodyid: m.dof_bodyid.clone(),
+            dof_jntid: m.dof_jntid.clone(),
             dof_parentid,
-            dof_chain,
-            dof_damping: m.dof_damping.iter().map(|&x| sp(x)).collect(),
-            dof_has_damping: m.dof_damping.iter().map(|&x| x != 0.0).collect(),
+            nm: m_col.len(),
+            m_adr,
+            m_num,
+            m_col,
+            dof_damping: dof_damping.iter().map(|&x| sp(x)).collect(),
+            dof_has_damping: dof_damping.iter().map(|&x| x != 0.0).collect(),
             dof_armature: m.dof_armature.iter().map(|&x| sp(x)).collect(),
-            h_damping: m.dof_damping.iter().map(|&x| sp(h * x)).collect(),
+            h_damping: dof_damping.iter().map(|&x| sp(h * x)).collect(),
             act,
             qpos0_f64: m.qpos0.clone(),
             timestep: sp(h),
             timestep_f64: h,
             neg_gravity: [sp(-g[0]), sp(-g[1]), sp(-g[2])],
-            implicit_damping: m.opt.eulerdamp && m.dof_damping.iter().any(|&x| x > 0.0),
+            implicit_damping: opt.eulerdamp && dof_damping.iter().any(|&x| x > 0.0),
+            integrator: opt.integrator,
+            has_quat: m
+                .jnt_type
+                .iter()
+                .any(|t| matches!(t, JointType::Free | JointType::Ball)),
+            rows: Vec::new(),
+            trees: Vec::new(),
+            all_rows: Vec::new(),
+            dof_tree: vec![usize::MAX; m.nv],
+            iterations: opt.iterations,
+            tolerance: sp(opt.tolerance),
+            ls_tolerance: sp(opt.tolerance * opt.ls_tolerance),
+            ls_iterations: opt.ls_iterations,
+            warmstart: !opt.disabled(disable::WARMSTART),
+            islands: !opt.disabled(disable::ISLAND),
+            solver_scale: sp(1.0),
+            dof_invweight0: vec![0.0; m.nv],
+            meaninertia: 1.0,
         }
     }
+
+    /// Adds the possible constraint rows (mj_instantiateFriction,
+    /// mj_instantiateLimit) with their constant parts of
+    /// mj_diagApprox / getsolparam / mj_makeImpedance, and the trees.
+    fn add_constraints(&mut self, m: &Model, sc: &SetConst) {
+        let sp = R::splat;
+        let opt = &m.opt;
+        self.dof_invweight0 = sc.dof_invweight0.clone();
+        self.meaninertia = sc.meaninertia;
+        self.solver_scale = sp(1.0 / (sc.meaninertia * (m.nv.max(1) as f64)));
+        // the tree of each dof: the child of the world at the top of its body
+        let dof_tree_body: Vec<usize> = (0..m.nv).map(|i| m.body_rootid[m.dof_bodyid[i]]).collect();
+        if opt.disabled(disable::CONSTRAINT) {
+            return;
+        }
+        let mut rows: Vec<RowC<R>> = Vec::new();
+        let row = |kind: RowKind,
+                   id: usize,
+                   dof: usize,
+                   jac: f64,
+                   qposadr: usize,
+                   bound: f64,
+                   margin: f64,
+                   frictionloss: f64,
+                   solref: [f64; 2],
+                   solimp: [f64; 5]| {
+            let (solref, solimp) =
+                solparam(solref, solimp, opt.timestep, opt.disabled(disable::REFSAFE));
+            let friction = kind == RowKind::FrictionDof;
+            let k = if friction {
+                0.0
+            } else if solref[0] > 0.0 {
+                1.0 / (solimp[1] * solimp[1] * solref[0] * solref[0] * solref[1] * solref[1])
+                    .max(MINVAL)
+            } else {
+                -solref[0] / (solimp[1] * solimp[1]).max(MINVAL)
+            };
+            let b = if solref[1] > 0.0 {
+                2.0 / (solimp[1] * solref[0]).max(MINVAL)
+            } else {
+                -solref[1] / solimp[1].max(MINVAL)
+            };
+            RowC {
+                kind,
+                id,
+                dof,
+                jac: sp(jac),
+                qposadr,
+                bound: sp(bound),
+                margin: sp(margin),
+                frictionloss: sp(frictionloss),
+                tree: dof_tree_body[dof],
+                b: sp(b),
+                k: sp(k),
+                solimp: solimp.map(sp),
+                imp_is_flat: solimp[0] == solimp[1] || solimp[2] <= MINVAL,
+                imp_flat: sp(0.5 * (solimp[0] + solimp[1])),
+                power: solimp[4],
+                diag_a: sp(sc.dof_invweight0[dof]),
+            }
+        };
+        if !opt.disabled(disable::FRICTIONLOSS) {
+            for i in 0..m.nv {
+                if m.dof_frictionloss[i] != 0.0 {
+                    rows.push(row(
+                        RowKind::FrictionDof,
+                        i,
+                        i,
+                        1.0,
+                        0,
+                        0.0,
+                        0.0,
+                        m.dof_frictionloss[i],
+                        m.dof_solref[i],
+                        m.dof_solimp[i],
+                    ));
+                }
+            }
+        }
+        if !opt.disabled(disable::LIMIT) {
+            for j in 0..m.njnt {
+                if !m.jnt_limited[j] {
+                    continue;
+                }
+                let (q, d) = (m.jnt_qposadr[j], m.jnt_dofadr[j]);
+                for (kind, bound, jac) in [
+                    (RowKind::LimitLower, m.jnt_range[j][0], 1.0),
+                    (RowKind::LimitUpper, m.jnt_range[j][1], -1.0),
+                ] {
+                    rows.push(row(
+                        kind,
+                        j,
+                        d,
+                        jac,
+                        q,
+                        bound,
+                        m.jnt_margin[j],
+                        0.0,
+                        m.jnt_solref[j],
+                        m.jnt_solimp[j],
+                    ));
+                }
+            }
+        }
+        // trees with rows, in order of their first dof
+        let mut trees: Vec<TreeC> = Vec::new();
+        let mut tree_of_root: std::collections::BTreeMap<usize, usize> = Default::default();
+        let mut roots: Vec<usize> = rows.iter().map(|r| r.tree).collect();
+        roots.sort_unstable();
+        roots.dedup();
+        for &root in &roots {
+            let dofs: Vec<usize> = (0..m.nv).filter(|&i| dof_tree_body[i] == root).collect();
+            let t = trees.len();
+            tree_of_root.insert(root, t);
+            for &i in &dofs {
+                self.dof_tree[i] = t;
+            }
+            trees.push(TreeC {
+                dof0: dofs[0],
+                dof1: dofs[dofs.len() - 1] + 1,
+                rows: Vec::new(),
+            });
+        }
+        for (k, r) in rows.iter_mut().enumerate() {
+            let t = tree_of_root[&r.tree];
+            r.tree = t;
+            trees[t].rows.push(k);
+        }
+        self.all_rows = (0..rows.len()).collect();
+        self.rows = rows;
+        self.trees = trees;
+    }
+}
+
+/// getsolparam: mixed solref formats replaced by the default, the
+/// `solref[0] >= 2 timestep` safety clamp (unless disabled), solimp
+/// clamped to its valid ranges.
+pub fn solparam(
+    mut solref: [f64; 2],
+    mut solimp: [f64; 5],
+    timestep: f64,
+    refsafe_disabled: bool,
+) -> ([f64; 2], [f64; 5]) {
+    const MINIMP: f64 = 0.0001;
+    const MAXIMP: f64 = 0.9999;
+    if (solref[0] > 0.0) ^ (solref[1] > 0.0) {
+        solref = crate::model::SOLREF;
+    }
+    if !refsafe_disabled && solref[0] > 0.0 {
+        solref[0] = solref[0].max(2.0 * timestep);
+    }
+    solimp[0] = MAXIMP.min(MINIMP.max(solimp[0]));
+    solimp[1] = MAXIMP.min(MINIMP.max(solimp[1]));
+    solimp[2] = solimp[2].max(0.0);
+    solimp[3] = MAXIMP.min(MINIMP.max(solimp[3]));
+    solimp[4] = solimp[4].max(1.0);
+    (solref, solimp)
 }

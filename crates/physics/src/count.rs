@@ -126,6 +126,22 @@ impl Real for Counted {
     fn bad_mask(self) -> u64 {
         self.0.bad_mask()
     }
+    fn lt_mask(self, o: Self) -> u64 {
+        self.0.lt_mask(o.0)
+    }
+    fn le_mask(self, o: Self) -> u64 {
+        self.0.le_mask(o.0)
+    }
+    fn eq_mask(self, o: Self) -> u64 {
+        self.0.eq_mask(o.0)
+    }
+    fn blend(mask: u64, a: Self, b: Self) -> Self {
+        if mask & 1 != 0 {
+            a
+        } else {
+            b
+        }
+    }
 }
 
 /// Floating-point operations of one `step` of one world of `m` (exact for

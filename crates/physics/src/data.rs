@@ -30,10 +30,18 @@ pub struct Block<R: Real> {
     pub qvel: Vec<R>,
     /// ctrl: controls as given by the user, never modified (nu)
     pub ctrl: Vec<R>,
-    /// qacc: acceleration M^-1 qfrc_smooth, as MuJoCo reports it (nv)
+    /// qacc: acceleration, as MuJoCo reports it after `mj_step` (nv): the
+    /// constrained acceleration of the pre-step state with Euler, the
+    /// RK4-weighted acceleration `(qvel' - qvel) / h` with RK4
     pub qacc: Vec<R>,
-    /// qacc_smooth: unconstrained acceleration (nv) (= qacc: no constraints)
+    /// qacc_smooth: unconstrained acceleration M^-1 qfrc_smooth (nv)
     pub qacc_smooth: Vec<R>,
+    /// qacc_warmstart: the constraint solver's warm start, the solver's
+    /// result of the last forward pass (nv); set by the user together with
+    /// the state to reproduce a MuJoCo step exactly
+    pub qacc_warmstart: Vec<R>,
+    /// qfrc_constraint: constraint forces in joint space, `J' efc_force` (nv)
+    pub qfrc_constraint: Vec<R>,
     /// qfrc_bias: Coriolis, centrifugal and gravity forces (nv)
     pub qfrc_bias: Vec<R>,
     /// qfrc_passive: spring and damper forces (nv)
@@ -74,21 +82,28 @@ pub struct Block<R: Real> {
     pub cacc: Vec<[R; 6]>,
     /// cfrc_body: body spatial forces of the bias RNE (nbody x 6)
     pub cfrc_body: Vec<[R; 6]>,
-    /// qM: joint-space inertia, dense row-major (nv x nv); entries (i, j)
-    /// with j = i or an ancestor dof of i are filled (MuJoCo's sparse
-    /// pattern, lower triangle), the rest stay 0
+    /// qM: joint-space inertia in MuJoCo's sparse layout (nM): row `i`
+    /// holds `M(i, i)` then `M(i, j)` for the ancestor dofs `j` of `i`,
+    /// nearest first, from `Consts::m_adr[i]` (see `Consts::m_col`)
     pub qM: Vec<R>,
-    /// qLD: L'DL factor of qM, same pattern (nv x nv); D on the diagonal
+    /// qLD: L'DL factor of qM, same layout (nM); D on the diagonal
     pub qLD: Vec<R>,
     /// qLDiagInv: 1 / diag(D) (nv)
     pub qLDiagInv: Vec<R>,
-    /// qH: M + h diag(damping), factorised like qLD (nv x nv)
+    /// qH: M + h diag(damping), factorised like qLD (nM)
     pub qH: Vec<R>,
     /// qHDiagInv: 1 / diag of qH's D (nv)
     pub qHDiagInv: Vec<R>,
     /// the acceleration the Euler step integrates (nv): qacc, or
-    /// (M + h D)^-1 qfrc_smooth with implicit damping (scratch)
+    /// (M + h D)^-1 (qfrc_smooth + qfrc_constraint) with implicit damping
+    /// (scratch)
     pub qacc_euler: Vec<R>,
+    /// the constraint rows of the model (`Consts::rows`), per lane
+    pub efc: crate::constraint::Efc<R>,
+    /// the Newton solver's scratch
+    pub solver: crate::solver::SolverScratch<R>,
+    /// RK4's stage storage (empty with Euler)
+    pub rk4: crate::integrate::Rk4Scratch<R>,
 }
 
 #[allow(non_snake_case)]
@@ -99,7 +114,9 @@ impl<R: Real> Block<R> {
         let c = &*consts;
         let (nq, nv, nu, nb) = (c.nq, c.nv, c.nu, c.nbody);
         let z = R::default();
-        let qpos = c.jnt.iter().map(|j| j.qpos0).collect();
+        let qpos = c.qpos0_f64.iter().map(|&x| R::splat(x)).collect();
+        let nm = c.nm;
+        let njnt = c.jnt.len();
         let mut eye = [z; 9];
         eye[0] = R::splat(1.0);
         eye[4] = R::splat(1.0);
@@ -114,6 +131,8 @@ impl<R: Real> Block<R> {
             ctrl: vec![z; nu],
             qacc: vec![z; nv],
             qacc_smooth: vec![z; nv],
+            qacc_warmstart: vec![z; nv],
+            qfrc_constraint: vec![z; nv],
             qfrc_bias: vec![z; nv],
             qfrc_passive: vec![z; nv],
             qfrc_actuator: vec![z; nv],
@@ -124,8 +143,8 @@ impl<R: Real> Block<R> {
             xmat: vec![eye; nb],
             xipos: vec![[z; 3]; nb],
             ximat: vec![eye; nb],
-            xanchor: vec![[z; 3]; nv],
-            xaxis: vec![[z; 3]; nv],
+            xanchor: vec![[z; 3]; njnt],
+            xaxis: vec![[z; 3]; njnt],
             subtree_com: vec![[z; 3]; nb],
             cinert: vec![[z; 10]; nb],
             crb: vec![[z; 10]; nb],
@@ -134,12 +153,15 @@ impl<R: Real> Block<R> {
             cvel: vec![[z; 6]; nb],
             cacc: vec![[z; 6]; nb],
             cfrc_body: vec![[z; 6]; nb],
-            qM: vec![z; nv * nv],
-            qLD: vec![z; nv * nv],
+            qM: vec![z; nm],
+            qLD: vec![z; nm],
             qLDiagInv: vec![z; nv],
-            qH: vec![z; nv * nv],
+            qH: vec![z; nm],
             qHDiagInv: vec![z; nv],
             qacc_euler: vec![z; nv],
+            efc: crate::constraint::Efc::new(c),
+            solver: crate::solver::SolverScratch::new(c),
+            rk4: crate::integrate::Rk4Scratch::new(c),
             consts,
         }
     }
@@ -149,8 +171,9 @@ impl<R: Real> Block<R> {
         &self.consts
     }
 
-    /// Puts lane `i` in state (`qpos`, `qvel`) with zero `ctrl` and time 0,
-    /// and clears its `diverged` flag. Derived quantities are refreshed by
+    /// Puts lane `i` in state (`qpos`, `qvel`) with zero `ctrl`, zero
+    /// `qacc_warmstart` and time 0 (as `mj_resetData` leaves them), and
+    /// clears its `diverged` flag. Derived quantities are refreshed by
     /// the next `forward`/`step`.
     ///
     /// # Panics
@@ -166,6 +189,9 @@ impl<R: Real> Block<R> {
             d.set_lane_f64(i, s);
         }
         for d in self.ctrl.iter_mut() {
+            d.set_lane_f64(i, 0.0);
+        }
+        for d in self.qacc_warmstart.iter_mut() {
             d.set_lane_f64(i, 0.0);
         }
         self.time[i] = 0.0;
@@ -270,6 +296,12 @@ impl<R: Real> Data<R> {
         ctrl,
         /// qacc of world `w` (nv)
         qacc,
+        /// qacc_smooth of world `w` (nv)
+        qacc_smooth,
+        /// qacc_warmstart of world `w` (nv)
+        qacc_warmstart,
+        /// qfrc_constraint of world `w` (nv)
+        qfrc_constraint,
         /// qfrc_bias of world `w` (nv)
         qfrc_bias,
         /// qfrc_passive of world `w` (nv)
@@ -307,10 +339,12 @@ impl<R: Real> Data<R> {
         let (b, l) = self.locate(w);
         let nv = self.consts.nv;
         let qm = &self.blocks[b].qM;
+        let c = &self.consts;
         let mut out = vec![vec![0.0; nv]; nv];
         for i in 0..nv {
-            for &j in &self.consts.dof_chain[i] {
-                let x: f64 = qm[i * nv + j].lane(l).into();
+            for k in 0..c.m_num[i] {
+                let j = c.m_col[c.m_adr[i] + k];
+                let x: f64 = qm[c.m_adr[i] + k].lane(l).into();
                 out[i][j] = x;
                 out[j][i] = x;
             }
@@ -358,6 +392,20 @@ impl<R: Real> Data<R> {
         assert_eq!(qvel.len(), d.len(), "qvel must have nv entries");
         d.iter_mut()
             .zip(qvel)
+            .for_each(|(x, &v)| x.set_lane_f64(l, v));
+    }
+
+    /// Sets qacc_warmstart of world `w` (the solver's warm start for the
+    /// next step).
+    ///
+    /// # Panics
+    /// If `w >= nworld` or `qacc.len() != nv`.
+    pub fn set_qacc_warmstart(&mut self, w: usize, qacc: &[f64]) {
+        let (b, l) = self.locate(w);
+        let d = &mut self.blocks[b].qacc_warmstart;
+        assert_eq!(qacc.len(), d.len(), "qacc_warmstart must have nv entries");
+        d.iter_mut()
+            .zip(qacc)
             .for_each(|(x, &v)| x.set_lane_f64(l, v));
     }
 

@@ -1,19 +1,22 @@
-//! `mj_forward` and `mj_step` for one block.
+//! `mj_forward` and `mj_step` for one block, grouped as MuJoCo's
+//! `mj_forward` groups its stages: position, velocity, actuation,
+//! acceleration, constraint; then the integrator.
 
 use crate::actuation::actuation;
+use crate::constraint::{make_constraint, reference_constraint};
 use crate::consts::Consts;
 use crate::data::Block;
-use crate::integrate::euler;
-use crate::model::Model;
+use crate::integrate::{euler, rk4};
+use crate::model::{Integrator, Model};
 use crate::passive::passive;
 use crate::real::Real;
 use crate::smooth::*;
+use crate::solver::fwd_constraint;
 
-/// (qfrc_passive, qfrc_bias, qfrc_actuator, qLD) => (qfrc_smooth, qacc_smooth, qacc)
+/// (qfrc_passive, qfrc_bias, qfrc_actuator, qLD) => (qfrc_smooth, qacc_smooth)
 ///
 /// mj_fwdAcceleration: `qfrc_smooth = qfrc_passive - qfrc_bias +
-/// qfrc_actuator`, `qacc_smooth = M^-1 qfrc_smooth`; with no constraints
-/// `qacc = qacc_smooth` (what MuJoCo reports after `mj_step`).
+/// qfrc_actuator`, `qacc_smooth = M^-1 qfrc_smooth`.
 #[inline(always)]
 pub fn fwd_acceleration<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for i in 0..c.nv {
@@ -21,26 +24,61 @@ pub fn fwd_acceleration<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     }
     b.qacc_smooth.copy_from_slice(&b.qfrc_smooth);
     solve_ld(c, &b.qLD, &b.qLDiagInv, &mut b.qacc_smooth);
-    b.qacc.copy_from_slice(&b.qacc_smooth);
 }
 
-/// (qpos, qvel, ctrl) => (every derived quantity, qacc)
+/// (qpos) => (xpos ... cdof, qM, qLD, efc rows)
 ///
-/// mj_forward on one block with these model constants: position stages
-/// (kinematics, com_pos, crb, make_m, factor_m), velocity stages (com_vel,
-/// passive, rne), actuation, fwd_acceleration.
+/// mj_fwdPosition: kinematics, com_pos, crb, make_m, factor_m, then
+/// make_constraint (collision detection joins here with contacts).
 #[inline(always)]
-pub fn forward_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+pub fn fwd_position<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     kinematics(c, b);
     com_pos(c, b);
     crb(c, b);
     make_m(c, b);
     factor_m(c, b);
+    if !c.rows.is_empty() {
+        make_constraint(c, b);
+    }
+}
+
+/// (qvel, cdof) => (cvel, cdof_dot, qfrc_passive, qfrc_bias, efc aref)
+///
+/// mj_fwdVelocity: com_vel, passive, rne, reference_constraint.
+#[inline(always)]
+pub fn fwd_velocity<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     com_vel(c, b);
     passive(c, b);
     rne(c, b);
+    if !c.rows.is_empty() {
+        reference_constraint(c, b);
+    }
+}
+
+/// (qpos, qvel, ctrl, qacc_warmstart) => (every derived quantity, qacc)
+///
+/// mj_forward on one block with these model constants: position,
+/// velocity, actuation, acceleration, constraint. Without constraint rows
+/// `qacc = qacc_smooth`.
+#[inline(always)]
+pub fn forward_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    b.solver.niter.iter_mut().for_each(|n| *n = 0);
+    forward_stages(c, b);
+}
+
+/// The stages of [`forward_consts`] without resetting the solver's
+/// iteration counters (RK4 sums them over its stages).
+#[inline(always)]
+pub fn forward_stages<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    fwd_position(c, b);
+    fwd_velocity(c, b);
     actuation(c, b);
     fwd_acceleration(c, b);
+    if c.rows.is_empty() {
+        b.qacc.copy_from_slice(&b.qacc_smooth);
+    } else {
+        fwd_constraint(c, b);
+    }
 }
 
 /// Folds `xs` into `acc` so that a lane of `acc` ends up NaN if any of its
@@ -70,10 +108,11 @@ fn flag_bad<R: Real>(diverged: &mut [bool], acc: R) {
 
 /// (qpos, qvel, ctrl) => (qpos, qvel, time, derived quantities of the pre-step state)
 ///
-/// mj_step (Euler) with these model constants: check qpos/qvel, forward,
-/// check qacc, euler. A world whose qpos, qvel or qacc is NaN or beyond
-/// 1e10 gets its `diverged` flag set (MuJoCo warns and, unlike here, resets
-/// it); its lane keeps being simulated and never affects other lanes.
+/// mj_step with these model constants: check qpos/qvel, forward, check
+/// qacc, then the model's integrator (Euler or RK4). A world whose qpos,
+/// qvel or qacc is NaN or beyond 1e10 gets its `diverged` flag set (MuJoCo
+/// warns and, unlike here, resets it); its lane keeps being simulated and
+/// never affects other lanes (the solver's lanes are masked apart too).
 #[inline(always)]
 pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let acc = fold_bad(R::default(), &b.qpos);
@@ -81,7 +120,10 @@ pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     forward_consts(c, b);
     let acc = fold_bad(acc, &b.qacc);
     flag_bad(&mut b.diverged, acc);
-    euler(c, b);
+    match c.integrator {
+        Integrator::Euler => euler(c, b),
+        Integrator::Rk4 => rk4(c, b, forward_stages),
+    }
 }
 
 /// mj_forward on one block (no integration). The block carries its model
@@ -98,7 +140,7 @@ pub fn forward<R: Real>(m: &Model, b: &mut Block<R>) {
     forward_consts(c, b);
 }
 
-/// mj_step (Euler) on the `R::LANES` worlds of one block. `#[inline(always)]`
+/// mj_step on the `R::LANES` worlds of one block. `#[inline(always)]`
 /// so that it is compiled for the caller's instruction set inside
 /// [`crate::simd::dispatch`]. The block carries its model constants (built
 /// by [`crate::Data::new`] from `m`); `m` is only checked for matching sizes

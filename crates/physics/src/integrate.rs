@@ -1,17 +1,114 @@
-//! The Euler integrator (MuJoCo's `mj_Euler` and `mj_advance`).
+//! The integrators (MuJoCo's `mj_Euler`, `mj_RungeKutta`, `mj_advance`)
+//! and position integration on the joint manifold (`mj_integratePos`).
 
-use crate::consts::Consts;
+use crate::consts::{Consts, MINVAL};
 use crate::data::Block;
+use crate::model::JointType;
 use crate::real::Real;
 use crate::smooth::{factor_i, solve_ld};
+use crate::spatial::{axis_angle_quat, normalize4, quat_mul};
 
-/// (qpos, qvel, qacc, qfrc_smooth, qM) => (qpos, qvel, time; qH, qacc_euler)
+/// Storage of RK4's stages (MuJoCo's `X[i]` and `F[i]`); empty with Euler.
+#[derive(Clone, Debug)]
+pub struct Rk4Scratch<R: Real> {
+    /// qpos at the start of the step (nq)
+    pub qpos0: Vec<R>,
+    /// qvel of the four stages (4 x nv)
+    pub qvel: Vec<R>,
+    /// qacc of the four stages (4 x nv)
+    pub qacc: Vec<R>,
+    /// the weighted velocity and acceleration `dX` (2 x nv)
+    pub dx: Vec<R>,
+    /// time at the start of the step (LANES)
+    pub time0: Vec<f64>,
+}
+
+impl<R: Real> Rk4Scratch<R> {
+    /// Scratch sized for the model's integrator.
+    pub fn new(c: &Consts<R>) -> Self {
+        let z = R::default();
+        let (nq, nv) = match c.integrator {
+            crate::model::Integrator::Rk4 => (c.nq, c.nv),
+            crate::model::Integrator::Euler => (0, 0),
+        };
+        Rk4Scratch {
+            qpos0: vec![z; nq],
+            qvel: vec![z; 4 * nv],
+            qacc: vec![z; 4 * nv],
+            dx: vec![z; 2 * nv],
+            time0: vec![0.0; R::LANES],
+        }
+    }
+}
+
+/// mju_normalize3: the vector scaled to unit length (`(1, 0, 0)` if its
+/// norm is below mjMINVAL), and its norm.
+#[inline(always)]
+pub fn normalize3<R: Real>(v: [R; 3]) -> ([R; 3], R) {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let small = n.lt_mask(R::splat(MINVAL));
+    let inv = R::splat(1.0) / n;
+    let z = R::default();
+    (
+        [
+            R::blend(small, R::splat(1.0), v[0] * inv),
+            R::blend(small, z, v[1] * inv),
+            R::blend(small, z, v[2] * inv),
+        ],
+        n,
+    )
+}
+
+/// mju_quatIntegrate: `quat <- normalize(quat) * exp(scale vel / 2)`.
+#[inline(always)]
+fn quat_integrate<R: Real>(q: [R; 4], vel: [R; 3], scale: R) -> [R; 4] {
+    let (axis, n) = normalize3(vel);
+    let angle = scale * n;
+    let qrot = axis_angle_quat(axis, angle);
+    quat_mul(normalize4(q), qrot)
+}
+
+/// (qpos, qvel) => (qpos)
 ///
-/// With eulerdamp on and some `dof_damping > 0`, damping is integrated
-/// implicitly: `a = (M + h diag(dof_damping))^-1 qfrc_smooth` (armature is
-/// already in M); otherwise `a = qacc`. Then `qvel' = qvel + a h` and
-/// `qpos' = qpos + qvel' h` (a plain multiply and add), `time += h`.
-/// `qacc` keeps the explicit acceleration, as MuJoCo reports it.
+/// mj_integratePos: `qpos <- qpos + h qvel` on the joint manifold
+/// (hinge/slide: plain add; ball and the rotation of a free joint:
+/// quaternion integration in the body frame).
+#[inline(always)]
+pub fn integrate_pos<R: Real>(c: &Consts<R>, qpos: &mut [R], qvel: &[R], h: R) {
+    if !c.has_quat {
+        for i in 0..c.nq {
+            qpos[i] += h * qvel[i];
+        }
+        return;
+    }
+    for jc in &c.jnt {
+        let (mut pa, mut va) = (jc.qposadr, jc.dofadr);
+        match jc.jtype {
+            JointType::Hinge | JointType::Slide => qpos[pa] += h * qvel[va],
+            JointType::Free | JointType::Ball => {
+                if jc.jtype == JointType::Free {
+                    for k in 0..3 {
+                        qpos[pa + k] += h * qvel[va + k];
+                    }
+                    pa += 3;
+                    va += 3;
+                }
+                let q = [qpos[pa], qpos[pa + 1], qpos[pa + 2], qpos[pa + 3]];
+                let q = quat_integrate(q, [qvel[va], qvel[va + 1], qvel[va + 2]], h);
+                qpos[pa..pa + 4].copy_from_slice(&q);
+            }
+        }
+    }
+}
+
+/// (qpos, qvel, qacc, qfrc_smooth, qfrc_constraint, qM) => (qpos, qvel, time, qacc_warmstart; qH, qacc_euler)
+///
+/// mj_Euler: with eulerdamp on and some `dof_damping > 0`, damping is
+/// integrated implicitly: `a = (M + h diag(dof_damping))^-1 (qfrc_smooth +
+/// qfrc_constraint)` (armature is already in M); otherwise `a = qacc`.
+/// Then mj_advance: `qvel' = qvel + a h`, `qpos' = qpos (+) qvel' h`
+/// (mj_integratePos), `time += h`, `qacc_warmstart = qacc`. `qacc` keeps
+/// the explicit acceleration, as MuJoCo reports it.
 #[inline(always)]
 pub fn euler<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let nv = c.nv;
@@ -19,10 +116,12 @@ pub fn euler<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     if c.implicit_damping {
         b.qH.copy_from_slice(&b.qM);
         for i in 0..nv {
-            b.qH[i * nv + i] += c.h_damping[i];
+            b.qH[c.m_adr[i]] += c.h_damping[i];
         }
         factor_i(c, &mut b.qH, &mut b.qHDiagInv);
-        b.qacc_euler.copy_from_slice(&b.qfrc_smooth);
+        for i in 0..nv {
+            b.qacc_euler[i] = b.qfrc_smooth[i] + b.qfrc_constraint[i];
+        }
         solve_ld(c, &b.qH, &b.qHDiagInv, &mut b.qacc_euler);
     } else {
         b.qacc_euler.copy_from_slice(&b.qacc);
@@ -30,10 +129,89 @@ pub fn euler<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for i in 0..nv {
         b.qvel[i] += b.qacc_euler[i] * h;
     }
-    for i in 0..c.nq {
-        b.qpos[i] += b.qvel[i] * h;
-    }
+    integrate_pos(c, &mut b.qpos, &b.qvel, h);
     for t in b.time.iter_mut() {
         *t += c.timestep_f64;
     }
+    b.qacc_warmstart.copy_from_slice(&b.qacc);
+}
+
+/// RK4's tableau (MuJoCo's `RK4_A`, lower triangle of 3 x 3, and `RK4_B`).
+const RK4_A: [f64; 9] = [0.5, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0];
+const RK4_B: [f64; 4] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
+
+/// (qpos, qvel, ctrl; forward done) => (qpos, qvel, time, qacc, qacc_warmstart)
+///
+/// mj_RungeKutta (N = 4): stage 0 is the forward pass already done; stages
+/// 1-3 set `qpos = qpos0 (+) h dX_q`, `qvel = qvel0 + h dX_v` from the
+/// tableau's weighted sums of the stages' velocities and accelerations and
+/// run `forward` again; then `qvel' = qvel0 + h dX_v`, `qpos' = qpos0 (+)
+/// h dX_q` with `RK4_B`'s weights. Afterwards `qacc` is the weighted
+/// acceleration `dX_v = (qvel' - qvel) / h` (what MuJoCo 4.0.1 reports) and
+/// `qacc_warmstart` the last stage's solver result. Derived quantities are
+/// those of the last stage.
+#[inline(always)]
+pub fn rk4<R: Real>(c: &Consts<R>, b: &mut Block<R>, forward: impl Fn(&Consts<R>, &mut Block<R>)) {
+    let (nq, nv) = (c.nq, c.nv);
+    let h = c.timestep;
+    let z = R::default();
+    b.rk4.time0.copy_from_slice(&b.time);
+    b.rk4.qpos0[..nq].copy_from_slice(&b.qpos[..nq]);
+    b.rk4.qvel[..nv].copy_from_slice(&b.qvel);
+    b.rk4.qacc[..nv].copy_from_slice(&b.qacc);
+    for i in 1..4 {
+        // dX = sum_j A(i-1, j) (qvel_j, qacc_j)
+        for k in 0..2 * nv {
+            b.rk4.dx[k] = z;
+        }
+        let mut csum = 0.0;
+        for j in 0..i {
+            let a = RK4_A[(i - 1) * 3 + j];
+            csum += a;
+            let a = R::splat(a);
+            for k in 0..nv {
+                b.rk4.dx[k] += b.rk4.qvel[j * nv + k] * a;
+                b.rk4.dx[nv + k] += b.rk4.qacc[j * nv + k] * a;
+            }
+        }
+        b.qpos[..nq].copy_from_slice(&b.rk4.qpos0[..nq]);
+        {
+            let (qpos, dx) = (&mut b.qpos, &b.rk4.dx);
+            integrate_pos(c, qpos, &dx[..nv], h);
+        }
+        for k in 0..nv {
+            b.qvel[k] = b.rk4.qvel[k] + b.rk4.dx[nv + k] * h;
+        }
+        for (t, &t0) in b.time.iter_mut().zip(&b.rk4.time0) {
+            *t = t0 + csum * c.timestep_f64;
+        }
+        forward(c, b);
+        b.rk4.qvel[i * nv..(i + 1) * nv].copy_from_slice(&b.qvel);
+        b.rk4.qacc[i * nv..(i + 1) * nv].copy_from_slice(&b.qacc);
+    }
+    for k in 0..2 * nv {
+        b.rk4.dx[k] = z;
+    }
+    for (j, &w) in RK4_B.iter().enumerate() {
+        let w = R::splat(w);
+        for k in 0..nv {
+            b.rk4.dx[k] += b.rk4.qvel[j * nv + k] * w;
+            b.rk4.dx[nv + k] += b.rk4.qacc[j * nv + k] * w;
+        }
+    }
+    // the last stage's solver result warm-starts the next step
+    b.qacc_warmstart.copy_from_slice(&b.qacc);
+    // mj_advance from the initial state
+    b.qpos[..nq].copy_from_slice(&b.rk4.qpos0[..nq]);
+    for k in 0..nv {
+        b.qvel[k] = b.rk4.qvel[k] + b.rk4.dx[nv + k] * h;
+    }
+    {
+        let (qpos, dx) = (&mut b.qpos, &b.rk4.dx);
+        integrate_pos(c, qpos, &dx[..nv], h);
+    }
+    for (t, &t0) in b.time.iter_mut().zip(&b.rk4.time0) {
+        *t = t0 + c.timestep_f64;
+    }
+    b.qacc.copy_from_slice(&b.rk4.dx[nv..2 * nv]);
 }

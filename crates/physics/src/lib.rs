@@ -62,6 +62,8 @@ pub mod actuation;
 pub mod batch;
 pub mod check;
 pub mod conformance;
+pub mod conformance_v2;
+pub mod constraint;
 pub mod consts;
 pub mod count;
 pub mod data;
@@ -70,13 +72,17 @@ pub mod integrate;
 pub mod model;
 pub mod passive;
 pub mod real;
+pub mod setconst;
 pub mod simd;
 pub mod smooth;
+pub mod solver;
 pub mod spatial;
 #[doc(hidden)]
 pub mod testing;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_v2;
 
 pub use batch::{forward_batch, step_batch, step_batch_with, StepReport, CHUNK_BLOCKS};
 pub use check::PhysicsError;

@@ -6,21 +6,24 @@ use crate::real::Real;
 
 /// (qpos, qvel) => (qfrc_passive)
 ///
-/// Joint springs `-jnt_stiffness (qpos - qpos_spring)` plus dof dampers
-/// `-dof_damping qvel`. Terms whose coefficient is exactly 0 are skipped,
-/// as MuJoCo does.
+/// Joint springs `-jnt_stiffness (qpos - qpos_spring)` (hinge and slide
+/// joints) plus dof dampers `-dof_damping qvel`. Terms whose coefficient
+/// is exactly 0 are skipped, as MuJoCo does.
 #[inline(always)]
 pub fn passive<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for j in 0..c.nv {
-        let jc = &c.jnt[j];
-        let mut f = R::default();
+        b.qfrc_passive[j] = R::default();
+    }
+    for jc in &c.jnt {
         if jc.has_stiffness {
-            f -= jc.stiffness * (b.qpos[j] - jc.qpos_spring);
+            let q = b.qpos[jc.qposadr];
+            b.qfrc_passive[jc.dofadr] -= jc.stiffness * (q - jc.qpos_spring);
         }
+    }
+    for j in 0..c.nv {
         if c.dof_has_damping[j] {
-            f -= c.dof_damping[j] * b.qvel[j];
+            b.qfrc_passive[j] -= c.dof_damping[j] * b.qvel[j];
         }
-        b.qfrc_passive[j] = f;
     }
 }
 

@@ -71,6 +71,30 @@ pub trait Real:
     /// Bit `i` set where lane `i` is "bad" as MuJoCo's `mju_isBad` defines
     /// it: NaN or magnitude above [`MAXVAL`] (infinities included).
     fn bad_mask(self) -> u64;
+    /// Bit `i` set where lane `i` of `self < o`.
+    fn lt_mask(self, o: Self) -> u64;
+    /// Bit `i` set where lane `i` of `self <= o`.
+    fn le_mask(self, o: Self) -> u64;
+    /// Bit `i` set where lane `i` of `self == o`.
+    fn eq_mask(self, o: Self) -> u64;
+    /// Lane `i` = `a` where bit `i` of `mask` is set, else `b`.
+    fn blend(mask: u64, a: Self, b: Self) -> Self;
+    /// The mask with every lane's bit set.
+    const ALL: u64 = if Self::LANES >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << Self::LANES) - 1
+    };
+    /// Bit `i` set where lane `i` of `self > o`.
+    #[inline(always)]
+    fn gt_mask(self, o: Self) -> u64 {
+        o.lt_mask(self)
+    }
+    /// Bit `i` set where lane `i` of `self >= o`.
+    #[inline(always)]
+    fn ge_mask(self, o: Self) -> u64 {
+        o.le_mask(self)
+    }
 }
 
 macro_rules! scalar_real {
@@ -152,6 +176,26 @@ macro_rules! scalar_real {
             #[inline(always)]
             fn bad_mask(self) -> u64 {
                 (<$t>::abs(self) > MAXVAL as $t || self.is_nan()) as u64
+            }
+            #[inline(always)]
+            fn lt_mask(self, o: Self) -> u64 {
+                (self < o) as u64
+            }
+            #[inline(always)]
+            fn le_mask(self, o: Self) -> u64 {
+                (self <= o) as u64
+            }
+            #[inline(always)]
+            fn eq_mask(self, o: Self) -> u64 {
+                (self == o) as u64
+            }
+            #[inline(always)]
+            fn blend(mask: u64, a: Self, b: Self) -> Self {
+                if mask & 1 != 0 {
+                    a
+                } else {
+                    b
+                }
             }
         }
     };
@@ -332,6 +376,38 @@ macro_rules! lane_type {
                     m |= (b as u64) << i;
                 }
                 m
+            }
+            #[inline(always)]
+            fn lt_mask(self, o: Self) -> u64 {
+                let mut m = 0u64;
+                for i in 0..$n {
+                    m |= ((self.0[i] < o.0[i]) as u64) << i;
+                }
+                m
+            }
+            #[inline(always)]
+            fn le_mask(self, o: Self) -> u64 {
+                let mut m = 0u64;
+                for i in 0..$n {
+                    m |= ((self.0[i] <= o.0[i]) as u64) << i;
+                }
+                m
+            }
+            #[inline(always)]
+            fn eq_mask(self, o: Self) -> u64 {
+                let mut m = 0u64;
+                for i in 0..$n {
+                    m |= ((self.0[i] == o.0[i]) as u64) << i;
+                }
+                m
+            }
+            #[inline(always)]
+            fn blend(mask: u64, a: Self, b: Self) -> Self {
+                let mut r = [0.0; $n];
+                for i in 0..$n {
+                    r[i] = if (mask >> i) & 1 != 0 { a.0[i] } else { b.0[i] };
+                }
+                $name(r)
             }
         }
     };

@@ -5,6 +5,7 @@
 
 use crate::consts::{Consts, MINVAL};
 use crate::data::Block;
+use crate::model::JointType;
 use crate::real::Real;
 use crate::spatial::*;
 
@@ -27,45 +28,70 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for i in 1..c.nbody {
         let bc = &c.body[i];
         let p = bc.parent;
-        let mut xpos = if bc.pos_zero {
-            b.xpos[p]
+        let (xpos, xquat);
+        if bc.free {
+            // free joint: the body frame is qpos itself (body_pos/quat only
+            // set qpos0)
+            let j = bc.jntadr;
+            let q = c.jnt[j].qposadr;
+            xpos = [b.qpos[q], b.qpos[q + 1], b.qpos[q + 2]];
+            xquat = normalize4([b.qpos[q + 3], b.qpos[q + 4], b.qpos[q + 5], b.qpos[q + 6]]);
+            b.xanchor[j] = xpos;
+            b.xaxis[j] = c.jnt[j].axis;
         } else {
-            add3(mat_vec3(&b.xmat[p], bc.pos), b.xpos[p])
-        };
-        let mut xquat = if bc.quat_identity {
-            b.xquat[p]
-        } else {
-            quat_mul(b.xquat[p], bc.quat)
-        };
-        for j in bc.dofadr..bc.dofadr + bc.dofnum {
-            let jc = &c.jnt[j];
-            let xanchor = if jc.pos_zero {
-                xpos
+            let mut xp = if bc.pos_zero {
+                b.xpos[p]
             } else {
-                add3(rot_vec_quat(jc.pos, xquat), xpos)
+                add3(mat_vec3(&b.xmat[p], bc.pos), b.xpos[p])
             };
-            let xaxis = rot_vec_quat(jc.axis, xquat);
-            let q = if jc.qpos0_zero {
-                b.qpos[j]
+            let mut xq = if bc.quat_identity {
+                b.xquat[p]
             } else {
-                b.qpos[j] - jc.qpos0
+                quat_mul(b.xquat[p], bc.quat)
             };
-            if jc.hinge {
-                let qloc = axis_angle_quat(jc.axis, q);
-                xquat = quat_mul(xquat, qloc);
-                xpos = if jc.pos_zero {
-                    xanchor
+            for j in bc.jntadr..bc.jntadr + bc.jntnum {
+                let jc = &c.jnt[j];
+                let xanchor = if jc.pos_zero {
+                    xp
                 } else {
-                    sub3(xanchor, rot_vec_quat(jc.pos, xquat))
+                    add3(rot_vec_quat(jc.pos, xq), xp)
                 };
-            } else {
-                xpos = add3(xpos, scl3(xaxis, q));
+                let xaxis = rot_vec_quat(jc.axis, xq);
+                match jc.jtype {
+                    JointType::Slide => {
+                        let q = if jc.qpos0_zero {
+                            b.qpos[jc.qposadr]
+                        } else {
+                            b.qpos[jc.qposadr] - jc.qpos0
+                        };
+                        xp = add3(xp, scl3(xaxis, q));
+                    }
+                    JointType::Hinge | JointType::Ball => {
+                        let qloc = if jc.jtype == JointType::Ball {
+                            let a = jc.qposadr;
+                            normalize4([b.qpos[a], b.qpos[a + 1], b.qpos[a + 2], b.qpos[a + 3]])
+                        } else {
+                            let q = if jc.qpos0_zero {
+                                b.qpos[jc.qposadr]
+                            } else {
+                                b.qpos[jc.qposadr] - jc.qpos0
+                            };
+                            axis_angle_quat(jc.axis, q)
+                        };
+                        xq = quat_mul(xq, qloc);
+                        xp = if jc.pos_zero {
+                            xanchor
+                        } else {
+                            sub3(xanchor, rot_vec_quat(jc.pos, xq))
+                        };
+                    }
+                    JointType::Free => unreachable!("free joints are alone in their body"),
+                }
+                b.xanchor[j] = xanchor;
+                b.xaxis[j] = xaxis;
             }
-            b.xanchor[j] = xanchor;
-            b.xaxis[j] = xaxis;
-        }
-        if bc.dofnum > 0 {
-            xquat = normalize4(xquat);
+            xpos = xp;
+            xquat = if bc.jntnum > 0 { normalize4(xq) } else { xq };
         }
         let xmat = quat2mat(xquat);
         b.xipos[i] = add3(xpos, mat_vec3(&xmat, bc.ipos));
@@ -108,16 +134,43 @@ pub fn com_pos<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         b.cinert[i] = inert_com(bc.inertia, &b.ximat[i], dif, bc.mass);
     }
     let z = R::default();
-    for j in 0..c.nv {
-        let root = c.body[c.dof_bodyid[j]].root;
-        let axis = b.xaxis[j];
-        b.cdof[j] = if c.jnt[j].hinge {
-            let off = sub3(b.subtree_com[root], b.xanchor[j]);
-            let l = cross3(axis, off);
-            [axis[0], axis[1], axis[2], l[0], l[1], l[2]]
-        } else {
-            [z, z, z, axis[0], axis[1], axis[2]]
-        };
+    let one = R::splat(1.0);
+    for i in 1..c.nbody {
+        let bc = &c.body[i];
+        let com = b.subtree_com[bc.root];
+        for j in bc.jntadr..bc.jntadr + bc.jntnum {
+            let jc = &c.jnt[j];
+            let da = jc.dofadr;
+            let off = sub3(com, b.xanchor[j]);
+            let rot = |b: &mut Block<R>, d: usize| {
+                let xm = b.xmat[i];
+                for k in 0..3 {
+                    let axis = [xm[k], xm[k + 3], xm[k + 6]];
+                    let l = cross3(axis, off);
+                    b.cdof[d + k] = [axis[0], axis[1], axis[2], l[0], l[1], l[2]];
+                }
+            };
+            match jc.jtype {
+                JointType::Free => {
+                    for k in 0..3 {
+                        let mut e = [z; 6];
+                        e[3 + k] = one;
+                        b.cdof[da + k] = e;
+                    }
+                    rot(b, da + 3);
+                }
+                JointType::Ball => rot(b, da),
+                JointType::Slide => {
+                    let axis = b.xaxis[j];
+                    b.cdof[da] = [z, z, z, axis[0], axis[1], axis[2]];
+                }
+                JointType::Hinge => {
+                    let axis = b.xaxis[j];
+                    let l = cross3(axis, off);
+                    b.cdof[da] = [axis[0], axis[1], axis[2], l[0], l[1], l[2]];
+                }
+            }
+        }
     }
 }
 
@@ -146,41 +199,59 @@ pub fn crb<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 /// ancestor dofs, with `dof_armature` on the diagonal.
 #[inline(always)]
 pub fn make_m<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
-    let nv = c.nv;
-    for i in 0..nv {
+    for i in 0..c.nv {
         let buf = mul_inert_vec(&b.crb[c.dof_bodyid[i]], &b.cdof[i]);
-        for (k, &j) in c.dof_chain[i].iter().enumerate() {
+        let adr = c.m_adr[i];
+        for k in 0..c.m_num[i] {
+            let j = c.m_col[adr + k];
             let d = dot6(&b.cdof[j], &buf);
-            b.qM[i * nv + j] = if k == 0 { c.dof_armature[i] + d } else { d };
+            b.qM[adr + k] = if k == 0 { c.dof_armature[i] + d } else { d };
         }
     }
 }
 
 /// L'DL factorisation of a tree-sparse symmetric matrix (mj_factorI): `a`
-/// (nv x nv, pattern of qM) is overwritten with unit-L below the diagonal
-/// and D on it; `diag_inv` = 1/D. Diagonal entries below mjMINVAL are
-/// raised to mjMINVAL, as MuJoCo does.
+/// (nM entries, the layout of qM) is overwritten with unit-L below the
+/// diagonal and D on it; `diag_inv` = 1/D. Diagonal entries below
+/// mjMINVAL are raised to mjMINVAL, as MuJoCo does.
 #[inline(always)]
 pub fn factor_i<R: Real>(c: &Consts<R>, a: &mut [R], diag_inv: &mut [R]) {
-    let nv = c.nv;
+    factor_i_range(c, a, diag_inv, 0, c.nv);
+}
+
+/// [`factor_i`] on the dofs `d0..d1` only (a block of the tree-sparse
+/// matrix closed under ancestors, e.g. one kinematic tree).
+#[inline(always)]
+pub fn factor_i_range<R: Real>(
+    c: &Consts<R>,
+    a: &mut [R],
+    diag_inv: &mut [R],
+    d0: usize,
+    d1: usize,
+) {
     let minval = R::splat(MINVAL);
-    for k in (0..nv).rev() {
-        let dk = a[k * nv + k];
+    for k in (d0..d1).rev() {
+        let ak = c.m_adr[k];
+        let nk = c.m_num[k];
+        let dk = a[ak];
         let dk = dk.select_lt(minval, minval, dk);
-        a[k * nv + k] = dk;
-        let chain = &c.dof_chain[k];
-        for (ci, &i) in chain.iter().enumerate().skip(1) {
-            let tmp = a[k * nv + i] / dk;
+        a[ak] = dk;
+        // row k's entries: (k, chain[1]), (k, chain[2]), ... ; the row of
+        // chain[t] holds chain[t..] of the same chain
+        for t in 1..nk {
+            let i = c.m_col[ak + t];
+            let ai = c.m_adr[i];
+            let tmp = a[ak + t] / dk;
             // M(i, j) -= M(k, j) * tmp for j = i and its ancestors
-            for &j in &chain[ci..] {
-                a[i * nv + j] -= a[k * nv + j] * tmp;
+            for s in 0..nk - t {
+                a[ai + s] -= a[ak + t + s] * tmp;
             }
-            a[k * nv + i] = tmp;
+            a[ak + t] = tmp;
         }
     }
     let one = R::splat(1.0);
-    for i in 0..nv {
-        diag_inv[i] = one / a[i * nv + i];
+    for i in d0..d1 {
+        diag_inv[i] = one / a[c.m_adr[i]];
     }
 }
 
@@ -188,25 +259,63 @@ pub fn factor_i<R: Real>(c: &Consts<R>, a: &mut [R], diag_inv: &mut [R]) {
 /// (mj_solveLD).
 #[inline(always)]
 pub fn solve_ld<R: Real>(c: &Consts<R>, ld: &[R], diag_inv: &[R], x: &mut [R]) {
-    let nv = c.nv;
+    solve_ld_range(c, ld, diag_inv, x, 0, c.nv);
+}
+
+/// [`solve_ld`] on the dofs `d0..d1` only (see [`factor_i_range`]).
+#[inline(always)]
+pub fn solve_ld_range<R: Real>(
+    c: &Consts<R>,
+    ld: &[R],
+    diag_inv: &[R],
+    x: &mut [R],
+    d0: usize,
+    d1: usize,
+) {
     // x <- L^-T x
-    for i in (0..nv).rev() {
+    for i in (d0..d1).rev() {
         let xi = x[i];
-        for &j in &c.dof_chain[i][1..] {
-            x[j] -= ld[i * nv + j] * xi;
+        let adr = c.m_adr[i];
+        for k in 1..c.m_num[i] {
+            x[c.m_col[adr + k]] -= ld[adr + k] * xi;
         }
     }
     // x <- D^-1 x
-    for i in 0..nv {
+    for i in d0..d1 {
         x[i] *= diag_inv[i];
     }
     // x <- L^-1 x
-    for i in 0..nv {
+    for i in d0..d1 {
         let mut xi = x[i];
-        for &j in &c.dof_chain[i][1..] {
-            xi -= ld[i * nv + j] * x[j];
+        let adr = c.m_adr[i];
+        for k in 1..c.m_num[i] {
+            xi -= ld[adr + k] * x[c.m_col[adr + k]];
         }
         x[i] = xi;
+    }
+}
+
+/// `res = M vec` for a symmetric tree-sparse matrix in qM's layout
+/// (mj_mulM), on the dofs `d0..d1`.
+#[inline(always)]
+pub fn mul_m_range<R: Real>(
+    c: &Consts<R>,
+    m: &[R],
+    vec: &[R],
+    res: &mut [R],
+    d0: usize,
+    d1: usize,
+) {
+    for i in d0..d1 {
+        res[i] = m[c.m_adr[i]] * vec[i];
+    }
+    for i in d0..d1 {
+        let adr = c.m_adr[i];
+        for k in 1..c.m_num[i] {
+            let j = c.m_col[adr + k];
+            res[i] += m[adr + k] * vec[j];
+            res[j] += m[adr + k] * vec[i];
+        }
     }
 }
 
@@ -229,16 +338,59 @@ pub fn com_vel<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for i in 1..c.nbody {
         let bc = &c.body[i];
         let mut cv = b.cvel[bc.parent];
-        for j in bc.dofadr..bc.dofadr + bc.dofnum {
-            let cd = b.cdof[j];
-            b.cdof_dot[j] = cross_motion(&cv, &cd);
-            let v = b.qvel[j];
-            for k in 0..6 {
-                cv[k] += cd[k] * v;
+        let mut j = bc.dofadr;
+        let end = bc.dofadr + bc.dofnum;
+        while j < end {
+            match c.jnt[c.dof_jntid[j]].jtype {
+                JointType::Free | JointType::Ball => {
+                    let mut j3 = j;
+                    if c.jnt[c.dof_jntid[j]].jtype == JointType::Free {
+                        // translations: cdof_dot = 0, cvel += cdof qvel (3 dofs at once)
+                        for k in 0..3 {
+                            b.cdof_dot[j + k] = [R::default(); 6];
+                        }
+                        let tmp = mul_dof_vec3(&b.cdof[j..j + 3], &b.qvel[j..j + 3]);
+                        for k in 0..6 {
+                            cv[k] += tmp[k];
+                        }
+                        j3 = j + 3;
+                    }
+                    // rotations: all three cdof_dot with the velocity before them
+                    for k in 0..3 {
+                        b.cdof_dot[j3 + k] = cross_motion(&cv, &b.cdof[j3 + k]);
+                    }
+                    let tmp = mul_dof_vec3(&b.cdof[j3..j3 + 3], &b.qvel[j3..j3 + 3]);
+                    for k in 0..6 {
+                        cv[k] += tmp[k];
+                    }
+                    j = j3 + 3;
+                }
+                _ => {
+                    let cd = b.cdof[j];
+                    b.cdof_dot[j] = cross_motion(&cv, &cd);
+                    let v = b.qvel[j];
+                    for k in 0..6 {
+                        cv[k] += cd[k] * v;
+                    }
+                    j += 1;
+                }
             }
         }
         b.cvel[i] = cv;
     }
+}
+
+/// `sum_k cdof[k] * v[k]` over three dofs, as mju_mulDofVec sums them
+/// (left to right from zero).
+#[inline(always)]
+fn mul_dof_vec3<R: Real>(cdof: &[[R; 6]], v: &[R]) -> [R; 6] {
+    let mut r = [R::default(); 6];
+    for k in 0..3 {
+        for e in 0..6 {
+            r[e] += cdof[k][e] * v[k];
+        }
+    }
+    r
 }
 
 /// (cinert, cvel, cdof, cdof_dot, qvel) => (cacc, cfrc_body, qfrc_bias)

@@ -309,3 +309,201 @@ pub fn fixture(name: &str) -> Value {
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     serde_json::from_str(&text).unwrap()
 }
+
+fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// Rebuilds a format-2 fixture's model from its `static` and `option`
+/// sections (any joint types, limits, friction loss, geoms), independent
+/// of the MJCF compiler.
+pub fn from_fixture_v2(f: &Value) -> Model {
+    use crate::model::{Integrator, SOLIMP, SOLREF};
+    let s = &f["static"];
+    let o = &f["option"];
+    let bodies = s["bodies"].as_array().unwrap();
+    let joints = s["joints"].as_array().unwrap();
+    let geoms = s["geoms"].as_array().unwrap();
+    let nbody = bodies.len() + 1;
+    let (nq, nv, nu) = (
+        f["nq"].as_u64().unwrap() as usize,
+        f["nv"].as_u64().unwrap() as usize,
+        f["nu"].as_u64().unwrap() as usize,
+    );
+    let mut m = build(vec![], vec![], Opt::default());
+    m.name = f["model"].as_str().unwrap_or("fixture").to_string();
+    m.nbody = nbody;
+    m.nq = nq;
+    m.nv = nv;
+    m.nu = nu;
+    m.njnt = joints.len();
+    m.ngeom = geoms.len();
+    m.body_name = vec!["world".into()];
+    m.geom_name.clear();
+    m.geom_type.clear();
+    m.geom_bodyid.clear();
+    m.geom_size.clear();
+    m.geom_pos.clear();
+    m.geom_quat.clear();
+    m.geom_contype.clear();
+    m.geom_conaffinity.clear();
+    m.geom_condim.clear();
+    m.geom_priority.clear();
+    m.geom_friction.clear();
+    m.geom_solmix.clear();
+    m.geom_solref.clear();
+    m.geom_solimp.clear();
+    m.geom_margin.clear();
+    m.geom_gap.clear();
+    m.geom_rbound.clear();
+    let jt = |t: &str| match t {
+        "free" => JointType::Free,
+        "ball" => JointType::Ball,
+        "slide" => JointType::Slide,
+        _ => JointType::Hinge,
+    };
+    let mut last_dof: Vec<Option<usize>> = vec![None];
+    for (k, b) in bodies.iter().enumerate() {
+        let i = k + 1;
+        let p = b["parentid"].as_u64().unwrap() as usize;
+        let bj: Vec<&Value> = joints
+            .iter()
+            .filter(|j| j["bodyid"].as_u64().unwrap() as usize == i)
+            .collect();
+        m.body_name
+            .push(b["name"].as_str().unwrap_or("").to_string());
+        m.body_parentid.push(p);
+        m.body_rootid
+            .push(if p == 0 { i } else { m.body_rootid[p] });
+        m.body_weldid
+            .push(if bj.is_empty() { m.body_weldid[p] } else { i });
+        m.body_jntnum.push(bj.len());
+        m.body_jntadr.push(m.jnt_type.len());
+        let dofnum: usize = bj
+            .iter()
+            .map(|j| jt(j["type"].as_str().unwrap()).nv())
+            .sum();
+        m.body_dofnum.push(dofnum);
+        m.body_dofadr.push(m.dof_bodyid.len());
+        m.body_pos.push(arr(&b["pos"]));
+        m.body_quat.push(arr(&b["quat"]));
+        m.body_ipos.push(arr(&b["ipos"]));
+        m.body_iquat.push(arr(&b["iquat"]));
+        m.body_mass.push(b["mass"].as_f64().unwrap());
+        m.body_inertia.push(arr(&b["inertia"]));
+        let mut parent_dof = {
+            let mut q = p;
+            loop {
+                if let Some(d) = last_dof[q] {
+                    break Some(d);
+                }
+                if q == 0 {
+                    break None;
+                }
+                q = m.body_parentid[q];
+            }
+        };
+        for j in bj {
+            let id = m.jnt_type.len();
+            let t = jt(j["type"].as_str().unwrap());
+            m.jnt_name
+                .push(j["name"].as_str().unwrap_or("").to_string());
+            m.jnt_type.push(t);
+            m.jnt_bodyid.push(i);
+            m.jnt_qposadr.push(j["qposadr"].as_u64().unwrap() as usize);
+            let da = j["dofadr"].as_u64().unwrap() as usize;
+            m.jnt_dofadr.push(da);
+            m.jnt_pos.push(arr(&j["pos"]));
+            m.jnt_axis.push(arr(&j["axis"]));
+            m.jnt_stiffness.push(j["stiffness"].as_f64().unwrap());
+            m.jnt_limited.push(j["limited"].as_bool().unwrap());
+            m.jnt_range.push(arr(&j["range"]));
+            m.jnt_margin.push(j["margin"].as_f64().unwrap());
+            m.jnt_solref.push(arr(&j["solref"]));
+            m.jnt_solimp.push(arr(&j["solimp"]));
+            for d in da..da + t.nv() {
+                m.dof_bodyid.push(i);
+                m.dof_jntid.push(id);
+                m.dof_parentid.push(parent_dof);
+                parent_dof = Some(d);
+            }
+        }
+        last_dof.push(parent_dof.filter(|_| dofnum > 0));
+    }
+    m.qpos0 = f64s(&s["qpos0"]);
+    m.qpos_spring = f64s(&s["qpos_spring"]);
+    m.dof_damping = f64s(&s["dof_damping"]);
+    m.dof_armature = f64s(&s["dof_armature"]);
+    m.dof_frictionloss = f64s(&s["dof_frictionloss"]);
+    m.dof_solref = vec![SOLREF; nv];
+    m.dof_solimp = vec![SOLIMP; nv];
+    for g in geoms {
+        let t = match g["type"].as_str().unwrap() {
+            "plane" => GeomType::Plane,
+            "sphere" => GeomType::Sphere,
+            "capsule" => GeomType::Capsule,
+            "ellipsoid" => GeomType::Ellipsoid,
+            "cylinder" => GeomType::Cylinder,
+            _ => GeomType::Box,
+        };
+        m.geom_name.push(String::new());
+        m.geom_type.push(t);
+        m.geom_bodyid.push(g["bodyid"].as_u64().unwrap() as usize);
+        m.geom_size.push(arr(&g["size"]));
+        m.geom_pos.push(arr(&g["pos"]));
+        m.geom_quat.push(arr(&g["quat"]));
+        m.geom_contype.push(g["contype"].as_u64().unwrap() as u32);
+        m.geom_conaffinity
+            .push(g["conaffinity"].as_u64().unwrap() as u32);
+        m.geom_condim.push(g["condim"].as_u64().unwrap() as u32);
+        m.geom_priority.push(g["priority"].as_i64().unwrap() as i32);
+        m.geom_friction.push(arr(&g["friction"]));
+        m.geom_solmix.push(g["solmix"].as_f64().unwrap());
+        m.geom_solref.push(arr(&g["solref"]));
+        m.geom_solimp.push(arr(&g["solimp"]));
+        m.geom_margin.push(g["margin"].as_f64().unwrap());
+        m.geom_gap.push(g["gap"].as_f64().unwrap());
+        m.geom_rbound.push(g["rbound"].as_f64().unwrap());
+    }
+    m.actuator_name = vec![String::new(); nu];
+    m.actuator_trnid = (0..nu)
+        .map(|a| s["actuator_trnid"][a].as_u64().unwrap() as usize)
+        .collect();
+    m.actuator_gear = f64s(&s["actuator_gear"]);
+    m.actuator_ctrllimited = (0..nu)
+        .map(|a| s["actuator_ctrllimited"][a].as_bool().unwrap())
+        .collect();
+    m.actuator_ctrlrange = (0..nu).map(|a| arr(&s["actuator_ctrlrange"][a])).collect();
+    m.opt = Opt {
+        timestep: o["timestep"].as_f64().unwrap(),
+        gravity: arr(&o["gravity"]),
+        integrator: if o["integrator"] == "RK4" {
+            Integrator::Rk4
+        } else {
+            Integrator::Euler
+        },
+        iterations: o["iterations"].as_u64().unwrap() as usize,
+        tolerance: o["tolerance"].as_f64().unwrap(),
+        ls_iterations: o["ls_iterations"].as_u64().unwrap() as usize,
+        ls_tolerance: o["ls_tolerance"].as_f64().unwrap(),
+        impratio: o["impratio"].as_f64().unwrap(),
+        o_margin: o["o_margin"].as_f64().unwrap(),
+        disableflags: o["disableflags"].as_u64().unwrap() as u32,
+        ..Opt::default()
+    };
+    m
+}
+
+/// Loads `tests/data/conformance_v2/{name}.json`.
+pub fn fixture_v2(name: &str) -> Value {
+    let path = format!(
+        "{}/../../tests/data/conformance_v2/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    serde_json::from_str(&text).unwrap()
+}

@@ -1,0 +1,821 @@
+//! MuJoCo's primal Newton constraint solver (`engine_solver.c`,
+//! `mj_solPrimal` with `flg_Newton`, and `engine_forward.c`'s `warmstart`
+//! and `mj_fwdConstraint`), on SIMD lanes.
+//!
+//! # The lane rule
+//! Every lane runs MuJoCo's algorithm on its own world: its own warm
+//! start, its own stopping rule (scaled improvement, gradient and Newton
+//! decrement below `tolerance`, at most `iterations`), its own line search
+//! (MuJoCo's `PrimalSearch`: a Newton step, then a one-sided search, then
+//! bracketing, at most `ls_iterations` evaluations). The lanes of a block
+//! advance in lockstep: a lane that has stopped (or whose line search has
+//! finished) is frozen by a mask while the others go on, and every update
+//! is a masked blend, so a lane's numbers are those it would get alone: a
+//! world's bits never depend on the other worlds of its block, on the
+//! batch size or on the thread count.
+//!
+//! # Islands
+//! With island discovery on (MuJoCo's default), each constraint tree with
+//! rows present in a lane is solved on its own dofs and rows, scaled by
+//! the inverse of its trace of `M`, as `mj_solNewton_island` does; dofs of
+//! trees without rows get `qacc_smooth`. Joint-space rows never couple
+//! trees, so every island is one tree.
+//!
+//! # Differences from MuJoCo
+//! The Hessian `M + J' D J` is refactorised after each step instead of
+//! MuJoCo's rank-one Cholesky updates, and factorised as `L'DL` in the
+//! sparsity of `qM` (joint-space rows add nothing outside it) instead of
+//! as a dense Cholesky: the same matrix, different round-off.
+
+use crate::constraint::state;
+use crate::consts::{Consts, RowKind, MINVAL};
+use crate::data::Block;
+use crate::real::Real;
+use crate::simd::{dispatch, Kernel};
+use crate::smooth::{factor_i_range, mul_m_range, solve_ld_range};
+
+/// The solver's preallocated scratch (one per block).
+#[derive(Clone, Debug)]
+#[allow(non_snake_case)]
+pub struct SolverScratch<R: Real> {
+    /// M qacc (nv)
+    pub Ma: Vec<R>,
+    /// M search (nv)
+    pub Mv: Vec<R>,
+    /// gradient `M qacc - qfrc_smooth - qfrc_constraint` (nv)
+    pub grad: Vec<R>,
+    /// preconditioned gradient `H^-1 grad` (nv)
+    pub Mgrad: Vec<R>,
+    /// search direction (nv)
+    pub search: Vec<R>,
+    /// `J qacc - aref` per row
+    pub Jaref: Vec<R>,
+    /// `J search` per row
+    pub Jv: Vec<R>,
+    /// the line search's quadratic coefficients, 3 per row
+    pub quad: Vec<R>,
+    /// the Hessian `M + J' D J`, factorised (nM, qM's layout)
+    pub H: Vec<R>,
+    /// 1 / diag of the Hessian factor (nv)
+    pub Hdiaginv: Vec<R>,
+    /// solver iterations of the last step or forward pass, per lane
+    /// (summed over islands and RK4 stages)
+    pub niter: Vec<u32>,
+}
+
+impl<R: Real> SolverScratch<R> {
+    /// Zeroed scratch for the model.
+    pub fn new(c: &Consts<R>) -> Self {
+        let (nv, nr) = (c.nv, c.rows.len());
+        let z = R::default();
+        let nm = if nr > 0 { c.nm } else { 0 };
+        SolverScratch {
+            Ma: vec![z; nv],
+            Mv: vec![z; nv],
+            grad: vec![z; nv],
+            Mgrad: vec![z; nv],
+            search: vec![z; nv],
+            Jaref: vec![z; nr],
+            Jv: vec![z; nr],
+            quad: vec![z; 3 * nr],
+            H: vec![z; nm],
+            Hdiaginv: vec![z; if nr > 0 { nv } else { 0 }],
+            niter: vec![0; R::LANES],
+        }
+    }
+}
+
+/// A line-search point (MuJoCo's `mjPrimalPnt`), all lanes.
+#[derive(Clone, Copy, Debug)]
+struct Pnt<R: Real> {
+    alpha: R,
+    cost: R,
+    d0: R,
+    d1: R,
+}
+
+impl<R: Real> Pnt<R> {
+    #[inline(always)]
+    fn blend(mask: u64, a: Pnt<R>, b: Pnt<R>) -> Pnt<R> {
+        Pnt {
+            alpha: R::blend(mask, a.alpha, b.alpha),
+            cost: R::blend(mask, a.cost, b.cost),
+            d0: R::blend(mask, a.d0, b.d0),
+            d1: R::blend(mask, a.d1, b.d1),
+        }
+    }
+}
+
+/// The dofs and rows one solve works on, and its scale.
+struct Island<'a, R: Real> {
+    d0: usize,
+    d1: usize,
+    rows: &'a [usize],
+    scale: R,
+}
+
+/// Huber cost of one friction row at `x` (frictionCost).
+#[inline(always)]
+fn friction_cost<R: Real>(x: R, f: R, rf: R, d: R) -> R {
+    let half = R::splat(0.5);
+    let quad = half * d * x * x;
+    let neg = f * (-half * rf - x);
+    let pos = f * (-half * rf + x);
+    // -Rf < x < Rf: quadratic; x <= -Rf: negative; else positive
+    let inside = (-rf).lt_mask(x) & x.lt_mask(rf);
+    R::blend(inside, quad, R::blend(x.le_mask(-rf), neg, pos))
+}
+
+/// `cost(x) - cost(start)` of one friction row (frictionCostDif).
+#[inline(always)]
+fn friction_cost_dif<R: Real>(start: R, x: R, f: R, rf: R, d: R) -> R {
+    let half = R::splat(0.5);
+    let in_s = (-rf).lt_mask(start) & start.lt_mask(rf);
+    let neg_s = !in_s & start.le_mask(-rf);
+    let pos_s = !in_s & !neg_s;
+    let in_x = (-rf).lt_mask(x) & x.lt_mask(rf);
+    let neg_x = !in_x & x.le_mask(-rf);
+    let pos_x = !in_x & !neg_x;
+    let general = friction_cost(x, f, rf, d) - friction_cost(start, f, rf, d);
+    let r = R::blend(pos_s & pos_x, f * (x - start), general);
+    let r = R::blend(neg_s & neg_x, f * (start - x), r);
+    R::blend(in_s & in_x, half * d * (x - start) * (x + start), r)
+}
+
+/// Σ a_i b_i over `d0..d1`.
+#[inline(always)]
+fn dot<R: Real>(a: &[R], b: &[R], d0: usize, d1: usize) -> R {
+    let mut s = R::default();
+    for i in d0..d1 {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// mj_constraintUpdate on the island's rows for the lanes in `mask`:
+/// states and forces from `Jaref`, `qfrc_constraint` on the island's dofs,
+/// and the cost (constraint + Gauss, as PrimalUpdateConstraint adds it).
+/// Returns the cost.
+#[inline(always)]
+fn update_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: u64) -> R {
+    let z = R::default();
+    let half = R::splat(0.5);
+    let mut s = z;
+    let e = &mut b.efc;
+    let sv = &b.solver;
+    for &r in isl.rows {
+        let row = &c.rows[r];
+        let pm = e.present[r] & mask;
+        if pm == 0 {
+            continue;
+        }
+        let jar = sv.Jaref[r];
+        let d = e.D[r];
+        let quad_force = -d * jar;
+        let (force, st, cost) = match row.kind {
+            RowKind::FrictionDof => {
+                let f = row.frictionloss;
+                let rf = e.R[r] * f;
+                let neg = jar.le_mask(-rf);
+                let pos = !neg & jar.ge_mask(rf);
+                let lin_cost_neg = -half * e.R[r] * f * f - f * jar;
+                let lin_cost_pos = -half * e.R[r] * f * f + f * jar;
+                let qc = half * d * jar * jar;
+                let force = R::blend(neg, f, R::blend(pos, -f, quad_force));
+                let st = R::blend(
+                    neg,
+                    R::splat(state::LINEARNEG),
+                    R::blend(pos, R::splat(state::LINEARPOS), R::splat(state::QUADRATIC)),
+                );
+                let cost = R::blend(neg, lin_cost_neg, R::blend(pos, lin_cost_pos, qc));
+                (force, st, cost)
+            }
+            _ => {
+                let sat = jar.ge_mask(z);
+                let force = R::blend(sat, z, quad_force);
+                let st = R::blend(sat, R::splat(state::SATISFIED), R::splat(state::QUADRATIC));
+                let cost = R::blend(sat, z, half * d * jar * jar);
+                (force, st, cost)
+            }
+        };
+        e.force[r] = R::blend(pm, force, e.force[r]);
+        e.state[r] = R::blend(pm, st, e.state[r]);
+        s += R::blend(pm, cost, z);
+    }
+    // qfrc_constraint = J' force on the island's dofs
+    for i in isl.d0..isl.d1 {
+        b.qfrc_constraint[i] = R::blend(mask, z, b.qfrc_constraint[i]);
+    }
+    for &r in isl.rows {
+        let row = &c.rows[r];
+        let pm = e.present[r] & mask;
+        if pm != 0 {
+            let f = R::blend(pm, row.jac * e.force[r], z);
+            b.qfrc_constraint[row.dof] += f;
+        }
+    }
+    // Gauss: 0.5 (Ma - qfrc_smooth)' (qacc - qacc_smooth)
+    let mut g = z;
+    for i in isl.d0..isl.d1 {
+        g += half * (sv.Ma[i] - b.qfrc_smooth[i]) * (b.qacc[i] - b.qacc_smooth[i]);
+    }
+    s + g
+}
+
+/// grad = Ma - qfrc_smooth - qfrc_constraint on the island (lanes in `mask`).
+#[inline(always)]
+fn update_grad<R: Real>(b: &mut Block<R>, isl: &Island<R>, mask: u64) {
+    for i in isl.d0..isl.d1 {
+        let g = b.solver.Ma[i] - b.qfrc_smooth[i] - b.qfrc_constraint[i];
+        b.solver.grad[i] = R::blend(mask, g, b.solver.grad[i]);
+    }
+}
+
+/// H = M + J' D J (D of quadratic rows only), factorised (MakeHessian +
+/// FactorizeHessian), for the lanes in `mask`.
+#[inline(always)]
+fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: u64) {
+    let z = R::default();
+    let quad = R::splat(state::QUADRATIC);
+    let sv = &mut b.solver;
+    for i in isl.d0..isl.d1 {
+        let adr = c.m_adr[i];
+        for k in 0..c.m_num[i] {
+            sv.H[adr + k] = b.qM[adr + k];
+        }
+    }
+    for &r in isl.rows {
+        let pm = b.efc.present[r] & mask;
+        if pm == 0 {
+            continue;
+        }
+        let row = &c.rows[r];
+        let on = pm & b.efc.state[r].eq_mask(quad);
+        let d = R::blend(on, b.efc.D[r], z);
+        sv.H[c.m_adr[row.dof]] += row.jac * d * row.jac;
+    }
+    // lanes outside `mask` keep a valid (if unused) factor
+    factor_i_range(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
+}
+
+/// Mgrad = H^-1 grad (lanes in `mask`).
+#[inline(always)]
+fn update_mgrad<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: u64) {
+    let sv = &mut b.solver;
+    let (d0, d1) = (isl.d0, isl.d1);
+    // solve into `Mv` as scratch, then blend (Mv is recomputed by the line search)
+    sv.Mv[d0..d1].copy_from_slice(&sv.grad[d0..d1]);
+    solve_ld_range(c, &sv.H, &sv.Hdiaginv, &mut sv.Mv, d0, d1);
+    for i in d0..d1 {
+        sv.Mgrad[i] = R::blend(mask, sv.Mv[i], sv.Mgrad[i]);
+    }
+}
+
+/// PrimalEval at per-lane step `alpha`.
+#[inline(always)]
+fn eval<R: Real>(
+    c: &Consts<R>,
+    b: &Block<R>,
+    isl: &Island<R>,
+    quad_gauss: [R; 3],
+    alpha: R,
+) -> Pnt<R> {
+    let z = R::default();
+    let two = R::splat(2.0);
+    let mut cost = z;
+    let mut d0 = z;
+    let mut d1 = z;
+    let mut qt = [z, quad_gauss[1], quad_gauss[2]];
+    let e = &b.efc;
+    let sv = &b.solver;
+    for &r in isl.rows {
+        let pm = e.present[r];
+        if pm == 0 {
+            continue;
+        }
+        let row = &c.rows[r];
+        let start = sv.Jaref[r];
+        let dir = sv.Jv[r];
+        let x = start + alpha * dir;
+        match row.kind {
+            RowKind::FrictionDof => {
+                let f = row.frictionloss;
+                let d = e.D[r];
+                let rf = e.R[r] * f;
+                let dc = friction_cost_dif(start, x, f, rf, d);
+                let inside = (-rf).lt_mask(x) & x.lt_mask(rf);
+                let neg = !inside & x.le_mask(-rf);
+                let dd0 = R::blend(inside, d * x * dir, R::blend(neg, -f * dir, f * dir));
+                let dd1 = R::blend(inside, d * dir * dir, z);
+                cost += R::blend(pm, dc, z);
+                d0 += R::blend(pm, dd0, z);
+                d1 += R::blend(pm, dd1, z);
+            }
+            _ => {
+                let q = &sv.quad[3 * r..3 * r + 3];
+                let cost0 = R::blend(start.lt_mask(z), q[0], z);
+                let act = pm & x.lt_mask(z);
+                qt[0] += R::blend(act, q[0] - cost0, z);
+                qt[1] += R::blend(act, q[1], z);
+                qt[2] += R::blend(act, q[2], z);
+                cost -= R::blend(pm & !act, cost0, z);
+            }
+        }
+    }
+    cost += alpha * alpha * qt[2] + alpha * qt[1] + qt[0];
+    d0 += two * alpha * qt[2] + qt[1];
+    d1 += two * qt[2];
+    // convexity safeguard (SHOULD NOT OCCUR)
+    let d1 = R::blend(d1.le_mask(z), R::splat(MINVAL), d1);
+    Pnt {
+        alpha,
+        cost,
+        d0,
+        d1,
+    }
+}
+
+/// Ends the line search of the lanes in `mask` (not yet done) at point `p`.
+#[inline(always)]
+fn finish<R: Real>(mask: u64, p: &Pnt<R>, alpha_out: &mut R, impr_out: &mut R, done: &mut u64) {
+    let m = mask & !*done;
+    *alpha_out = R::blend(m, p.alpha, *alpha_out);
+    *impr_out = R::blend(m, -p.cost, *impr_out);
+    *done |= m;
+}
+
+/// Increments `it[l]` for the lanes of `mask`.
+#[inline(always)]
+fn count(it: &mut [u32; 64], mask: u64) {
+    let mut m = mask;
+    while m != 0 {
+        let l = m.trailing_zeros() as usize;
+        it[l] += 1;
+        m &= m - 1;
+    }
+}
+
+/// Lanes `l` with `it[l] < n`.
+#[inline(always)]
+fn below(it: &[u32; 64], n: usize, lanes: usize) -> u64 {
+    let mut m = 0u64;
+    for (l, &v) in it.iter().enumerate().take(lanes) {
+        m |= (((v as usize) < n) as u64) << l;
+    }
+    m
+}
+
+/// MuJoCo's `PrimalSearch` for the lanes in `on`, in lockstep: returns
+/// the step `alpha` (0 where no improvement was found or for lanes not in
+/// `on`) and the improvement `-cost(alpha)`. Needs `search` set.
+#[inline(always)]
+fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u64) -> (R, R) {
+    let z = R::default();
+    let half = R::splat(0.5);
+    let minval = R::splat(MINVAL);
+    let (dd0, dd1) = (isl.d0, isl.d1);
+    let mut alpha_out = z;
+    let mut impr_out = z;
+    let mut it = [0u32; 64];
+    let lsn = c.ls_iterations;
+
+    // search vector length
+    let snorm = dot(&b.solver.search, &b.solver.search, dd0, dd1).sqrt();
+    let on = on & !snorm.lt_mask(minval);
+    if on == 0 {
+        return (alpha_out, impr_out);
+    }
+    let gtol = c.ls_tolerance * snorm / isl.scale;
+
+    // Mv = M search, Jv = J search
+    {
+        let sv = &mut b.solver;
+        mul_m_range(c, &b.qM, &sv.search, &mut sv.Mv, dd0, dd1);
+        for &r in isl.rows {
+            let row = &c.rows[r];
+            sv.Jv[r] = row.jac * sv.search[row.dof];
+        }
+    }
+    // PrimalPrepare
+    let quad_gauss = {
+        let sv = &b.solver;
+        let g1 = dot(&sv.search, &sv.Ma, dd0, dd1) - dot(&b.qfrc_smooth, &sv.search, dd0, dd1);
+        let g2 = half * dot(&sv.search, &sv.Mv, dd0, dd1);
+        [z, g1, g2]
+    };
+    {
+        let sv = &mut b.solver;
+        for &r in isl.rows {
+            let d = b.efc.D[r];
+            let (jaref, jv) = (sv.Jaref[r], sv.Jv[r]);
+            let dj0 = d * jaref;
+            sv.quad[3 * r] = half * (jaref * dj0);
+            sv.quad[3 * r + 1] = jv * dj0;
+            sv.quad[3 * r + 2] = half * (jv * d * jv);
+        }
+    }
+
+    let mut done = !on;
+
+    let p0 = eval(c, b, isl, quad_gauss, z);
+    count(&mut it, on);
+    let a1 = p0.alpha - p0.d0 / p0.d1;
+    let mut p1 = eval(c, b, isl, quad_gauss, a1);
+    count(&mut it, on);
+    let conv = p1.d0.abs().lt_mask(gtol) & (p1.alpha.eq_mask(z) | p1.cost.lt_mask(z));
+    finish(conv & on, &p1, &mut alpha_out, &mut impr_out, &mut done);
+    let one = R::splat(1.0);
+    let dir = R::blend(p1.d0.lt_mask(z), one, -one);
+    let mut p2 = p0;
+    let mut p1next = p1;
+    let mut p2next = p1;
+    let mut phase1 = on & !done;
+    let mut phase2 = 0u64;
+    while (phase1 | phase2) & !done != 0 {
+        phase1 &= !done;
+        phase2 &= !done;
+        // one-sided search: continue, or leave for bracketing / failure
+        let cond = (p1.d0 * dir).le_mask(-gtol) & below(&it, lsn, R::LANES);
+        let step = phase1 & cond;
+        let leave = phase1 & !cond;
+        let fail = leave & !below(&it, lsn, R::LANES);
+        finish(fail, &p1, &mut alpha_out, &mut impr_out, &mut done);
+        let enter2 = leave & !fail;
+        // bracketed search: the evaluation budget
+        let cont2 = phase2 & below(&it, lsn, R::LANES);
+        let exhausted = phase2 & !cont2;
+        if exhausted != 0 {
+            let c1 = p1.cost.le_mask(p2.cost) & p1.cost.lt_mask(z);
+            let c2 = !c1 & p2.cost.le_mask(p1.cost) & p2.cost.lt_mask(z);
+            finish(
+                exhausted & c1,
+                &p1,
+                &mut alpha_out,
+                &mut impr_out,
+                &mut done,
+            );
+            finish(
+                exhausted & c2,
+                &p2,
+                &mut alpha_out,
+                &mut impr_out,
+                &mut done,
+            );
+            let none = Pnt {
+                alpha: z,
+                cost: z,
+                d0: z,
+                d1: z,
+            };
+            finish(
+                exhausted & !c1 & !c2,
+                &none,
+                &mut alpha_out,
+                &mut impr_out,
+                &mut done,
+            );
+        }
+        // first evaluation of the round: the new p1 (step), p1next (enter2)
+        // or the midpoint (bracketing)
+        let newton = p1.alpha - p1.d0 / p1.d1;
+        let mid = half * (p1.alpha + p2.alpha);
+        let m1 = step | enter2 | cont2;
+        if m1 == 0 {
+            phase1 = 0;
+            phase2 &= !exhausted;
+            continue;
+        }
+        let alpha = R::blend(step | enter2, newton, mid);
+        let e1 = eval(c, b, isl, quad_gauss, alpha);
+        count(&mut it, m1);
+        // one-sided step
+        p2 = Pnt::blend(step, p1, p2);
+        let p1_old = p1;
+        p1 = Pnt::blend(step, e1, p1);
+        let conv = step & p1.d0.abs().lt_mask(gtol) & p1.cost.lt_mask(z);
+        finish(conv, &p1, &mut alpha_out, &mut impr_out, &mut done);
+        // entering the bracketed search
+        p2next = Pnt::blend(enter2, p1_old, p2next);
+        p1next = Pnt::blend(enter2, e1, p1next);
+        // bracketing round
+        if cont2 != 0 {
+            let pmid = e1;
+            let cands = [p1next, p2next, pmid];
+            let mut found = 0u64;
+            let mut best = pmid;
+            for cd in &cands {
+                let m = cd.d0.abs().lt_mask(gtol) & (!found | cd.cost.lt_mask(best.cost));
+                best = Pnt::blend(m, *cd, best);
+                found |= m;
+            }
+            finish(
+                cont2 & found,
+                &best,
+                &mut alpha_out,
+                &mut impr_out,
+                &mut done,
+            );
+            let upd = cont2 & !found;
+            // updateBracket for p1, then for p2, over the same candidates
+            let mut flags = [0u64; 2];
+            for (k, p) in [&mut p1, &mut p2].into_iter().enumerate() {
+                let mut fl = 0u64;
+                for cd in &cands {
+                    let neg = p.d0.lt_mask(z) & cd.d0.lt_mask(z) & p.d0.lt_mask(cd.d0);
+                    let pos = !neg & p.d0.gt_mask(z) & cd.d0.gt_mask(z) & p.d0.gt_mask(cd.d0);
+                    let m = upd & (neg | pos);
+                    *p = Pnt::blend(m, *cd, *p);
+                    fl |= m;
+                }
+                flags[k] = fl;
+            }
+            if flags[0] != 0 {
+                let e2 = eval(c, b, isl, quad_gauss, p1.alpha - p1.d0 / p1.d1);
+                count(&mut it, flags[0]);
+                p1next = Pnt::blend(flags[0], e2, p1next);
+            }
+            if flags[1] != 0 {
+                let e3 = eval(c, b, isl, quad_gauss, p2.alpha - p2.d0 / p2.d1);
+                count(&mut it, flags[1]);
+                p2next = Pnt::blend(flags[1], e3, p2next);
+            }
+            // no update possible: the midpoint
+            let stuck = upd & !flags[0] & !flags[1];
+            finish(stuck, &pmid, &mut alpha_out, &mut impr_out, &mut done);
+        }
+        phase1 = step & !done;
+        phase2 = (phase2 | enter2) & !done;
+    }
+    (alpha_out, impr_out)
+}
+
+/// mj_solPrimal (Newton) on one island for the lanes in `on`; `qacc` holds
+/// the start (the warm start) and receives the solution.
+#[inline(always)]
+fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u64) {
+    let z = R::default();
+    let half = R::splat(0.5);
+    let tol = c.tolerance;
+    let (d0, d1) = (isl.d0, isl.d1);
+    // Ma = M qacc, Jaref = J qacc - aref
+    {
+        let sv = &mut b.solver;
+        mul_m_range(c, &b.qM, &b.qacc, &mut sv.Ma, d0, d1);
+        for &r in isl.rows {
+            let row = &c.rows[r];
+            sv.Jaref[r] = row.jac * b.qacc[row.dof] - b.efc.aref[r];
+        }
+    }
+    update_constraint(c, b, isl, on);
+    update_grad(b, isl, on);
+    // CG's preconditioned gradient M^-1 grad: the certificate
+    {
+        let sv = &mut b.solver;
+        sv.Mv[d0..d1].copy_from_slice(&sv.grad[d0..d1]);
+        solve_ld_range(c, &b.qLD, &b.qLDiagInv, &mut sv.Mv, d0, d1);
+    }
+    let gap = (half * isl.scale * dot(&b.solver.grad, &b.solver.Mv, d0, d1)).max(z);
+    let gnorm = isl.scale * dot(&b.solver.grad, &b.solver.grad, d0, d1).sqrt();
+    let flg_gradient = gnorm.lt_mask(tol);
+    let mut done = !on | (gap.lt_mask(tol) & flg_gradient);
+    if on & !done != 0 {
+        let m = on & !done;
+        make_hessian(c, b, isl, m);
+        update_mgrad(c, b, isl, m);
+        let dec = (half * isl.scale * dot(&b.solver.grad, &b.solver.Mgrad, d0, d1)).max(z);
+        done |= m & flg_gradient & dec.lt_mask(tol);
+    }
+    for i in d0..d1 {
+        b.solver.search[i] = -b.solver.Mgrad[i];
+    }
+    let mut iter = 0;
+    while on & !done != 0 && iter < c.iterations {
+        let act = on & !done;
+        let (alpha, ls_impr) = line_search(c, b, isl, act);
+        // no improvement: done
+        let stop = act & alpha.eq_mask(z);
+        done |= stop;
+        let mv = act & !stop;
+        if mv == 0 {
+            break;
+        }
+        {
+            let sv = &mut b.solver;
+            for i in d0..d1 {
+                b.qacc[i] = R::blend(mv, b.qacc[i] + alpha * sv.search[i], b.qacc[i]);
+                sv.Ma[i] = R::blend(mv, sv.Ma[i] + alpha * sv.Mv[i], sv.Ma[i]);
+            }
+            for &r in isl.rows {
+                sv.Jaref[r] = R::blend(mv, sv.Jaref[r] + alpha * sv.Jv[r], sv.Jaref[r]);
+            }
+        }
+        update_constraint(c, b, isl, mv);
+        make_hessian(c, b, isl, mv);
+        update_grad(b, isl, mv);
+        update_mgrad(c, b, isl, mv);
+        let improvement = isl.scale * ls_impr;
+        let gradient = isl.scale * dot(&b.solver.grad, &b.solver.grad, d0, d1).sqrt();
+        let dec = (half * isl.scale * dot(&b.solver.grad, &b.solver.Mgrad, d0, d1)).max(z);
+        let mut l = mv;
+        while l != 0 {
+            let k = l.trailing_zeros() as usize;
+            b.solver.niter[k] += 1;
+            l &= l - 1;
+        }
+        iter += 1;
+        let term = (improvement.gt_mask(z) & improvement.lt_mask(tol))
+            | gradient.lt_mask(tol)
+            | dec.lt_mask(tol);
+        done |= mv & term;
+        let cont = mv & !term;
+        for i in d0..d1 {
+            b.solver.search[i] = R::blend(cont, -b.solver.Mgrad[i], b.solver.search[i]);
+        }
+    }
+}
+
+/// The constraint cost of `jar` over all present rows (mj_constraintUpdate's
+/// cost), all lanes.
+#[inline(always)]
+fn constraint_cost<R: Real>(c: &Consts<R>, b: &Block<R>, jar: impl Fn(usize) -> R) -> R {
+    let z = R::default();
+    let half = R::splat(0.5);
+    let e = &b.efc;
+    let mut s = z;
+    for (r, row) in c.rows.iter().enumerate() {
+        let pm = e.present[r];
+        if pm == 0 {
+            continue;
+        }
+        let j = jar(r);
+        let d = e.D[r];
+        let cost = match row.kind {
+            RowKind::FrictionDof => {
+                let f = row.frictionloss;
+                let rf = e.R[r] * f;
+                let neg = j.le_mask(-rf);
+                let pos = !neg & j.ge_mask(rf);
+                R::blend(
+                    neg,
+                    -half * e.R[r] * f * f - f * j,
+                    R::blend(pos, -half * e.R[r] * f * f + f * j, half * d * j * j),
+                )
+            }
+            _ => R::blend(j.ge_mask(z), z, half * d * j * j),
+        };
+        s += R::blend(pm, cost, z);
+    }
+    s
+}
+
+/// (qacc_smooth, qacc_warmstart, efc rows, qM) => (qacc, qfrc_constraint, efc_force, efc_state)
+///
+/// mj_fwdConstraint: lanes without rows get `qacc = qacc_smooth`; the
+/// others start from the better (by total cost) of `qacc_warmstart` and
+/// `qacc_smooth` (`warmstart`), then the Newton solver runs per island
+/// (or once over all dofs with islands disabled).
+///
+/// Not inlined into the step: the solver is compiled once per number type
+/// (for each instruction set, through its own [`dispatch`]), which keeps
+/// the step's compile time and code size bounded.
+#[inline(never)]
+pub fn fwd_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    dispatch(ConstraintKernel { c, b });
+}
+
+struct ConstraintKernel<'a, R: Real> {
+    c: &'a Consts<R>,
+    b: &'a mut Block<R>,
+}
+
+impl<R: Real> Kernel for ConstraintKernel<'_, R> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        fwd_constraint_impl(self.c, self.b);
+    }
+}
+
+#[inline(always)]
+fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
+    let half = R::splat(0.5);
+    let nv = c.nv;
+    for i in 0..nv {
+        b.qfrc_constraint[i] = z;
+    }
+    let any = b.efc.any;
+    for r in 0..c.rows.len() {
+        b.efc.force[r] = z;
+        b.efc.state[r] = z;
+    }
+    if any == 0 {
+        b.qacc.copy_from_slice(&b.qacc_smooth);
+        return;
+    }
+    // warm start: the better of qacc_warmstart and qacc_smooth
+    if c.warmstart {
+        let mut cost_w = constraint_cost(c, b, |r| {
+            c.rows[r].jac * b.qacc_warmstart[c.rows[r].dof] - b.efc.aref[r]
+        });
+        {
+            let sv = &mut b.solver;
+            mul_m_range(c, &b.qM, &b.qacc_warmstart, &mut sv.Ma, 0, nv);
+        }
+        for i in 0..nv {
+            cost_w += half
+                * (b.solver.Ma[i] - b.qfrc_smooth[i])
+                * (b.qacc_warmstart[i] - b.qacc_smooth[i]);
+        }
+        let cost_s = constraint_cost(c, b, |r| {
+            c.rows[r].jac * b.qacc_smooth[c.rows[r].dof] - b.efc.aref[r]
+        });
+        let use_smooth = cost_w.gt_mask(cost_s) | !any;
+        for i in 0..nv {
+            b.qacc[i] = R::blend(use_smooth, b.qacc_smooth[i], b.qacc_warmstart[i]);
+        }
+    } else {
+        b.qacc.copy_from_slice(&b.qacc_smooth);
+    }
+    if c.islands {
+        // dofs outside every island (per lane): qacc_smooth
+        let mut in_island = vec_mask_scratch(c);
+        for (t, tree) in c.trees.iter().enumerate() {
+            let m = tree.rows.iter().fold(0u64, |m, &r| m | b.efc.present[r]);
+            in_island[t] = m;
+        }
+        for i in 0..nv {
+            let t = c.dof_tree[i];
+            let m = if t == usize::MAX { 0 } else { in_island[t] };
+            b.qacc[i] = R::blend(m, b.qacc[i], b.qacc_smooth[i]);
+        }
+        for (t, tree) in c.trees.iter().enumerate() {
+            let on = in_island[t];
+            if on == 0 {
+                continue;
+            }
+            let mut tr = z;
+            for i in tree.dof0..tree.dof1 {
+                tr += b.qM[c.m_adr[i]];
+            }
+            let isl = Island {
+                d0: tree.dof0,
+                d1: tree.dof1,
+                rows: &tree.rows,
+                scale: R::splat(1.0) / tr,
+            };
+            solve_island(c, b, &isl, on);
+        }
+        // MuJoCo's island solver copies the forces back to efc_force but
+        // not the states: efc_state keeps what the warm start's last
+        // constraint update left there, the states at qacc_smooth
+        if c.warmstart {
+            let z = R::default();
+            for (r, row) in c.rows.iter().enumerate() {
+                let pm = b.efc.present[r];
+                if pm == 0 {
+                    continue;
+                }
+                let jar = row.jac * b.qacc_smooth[row.dof] - b.efc.aref[r];
+                let st = match row.kind {
+                    RowKind::FrictionDof => {
+                        let rf = b.efc.R[r] * row.frictionloss;
+                        let neg = jar.le_mask(-rf);
+                        let pos = !neg & jar.ge_mask(rf);
+                        R::blend(
+                            neg,
+                            R::splat(state::LINEARNEG),
+                            R::blend(pos, R::splat(state::LINEARPOS), R::splat(state::QUADRATIC)),
+                        )
+                    }
+                    _ => R::blend(
+                        jar.ge_mask(z),
+                        R::splat(state::SATISFIED),
+                        R::splat(state::QUADRATIC),
+                    ),
+                };
+                b.efc.state[r] = R::blend(pm, st, z);
+            }
+        }
+    } else {
+        let rows: &[usize] = &c.all_rows;
+        let isl = Island {
+            d0: 0,
+            d1: nv,
+            rows,
+            scale: c.solver_scale,
+        };
+        solve_island(c, b, &isl, any);
+    }
+}
+
+/// A per-tree lane-mask buffer (trees are few: a fixed-size array).
+#[inline(always)]
+fn vec_mask_scratch<R: Real>(c: &Consts<R>) -> [u64; MAX_TREES] {
+    debug_assert!(c.trees.len() <= MAX_TREES);
+    [0u64; MAX_TREES]
+}
+
+/// The most constraint trees a model may have (`Model::check_supported`
+/// refuses more).
+pub const MAX_TREES: usize = 256;
