@@ -6,6 +6,7 @@ use horde_env::timing::process_cpu_seconds;
 use horde_physics::count::flops_per_step;
 use horde_physics::{simd, step_batch_with, Block, Data, F32x16, F64x8, Model, Real};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
 
 /// Float precision of the engine.
@@ -69,6 +70,21 @@ pub struct Row {
     pub steps_per_cpu_sec: Option<f64>,
     /// Worlds that diverged.
     pub diverged: usize,
+    /// constraint solver statistics per world and step, measured over the
+    /// warm-up steps (all zero for a model without constraint rows)
+    pub solver: SolverStats,
+}
+
+/// Constraint solver statistics of a bench row.
+#[derive(Debug, serde::Serialize)]
+pub struct SolverStats {
+    /// mean Newton iterations per world and step (summed over islands and
+    /// RK4 stages)
+    pub iterations_mean: f64,
+    /// most Newton iterations of a world in one step
+    pub iterations_max: u32,
+    /// mean constraint rows present per world (at the state before a step)
+    pub rows_mean: f64,
 }
 
 /// The whole benchmark.
@@ -125,9 +141,49 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         let t = s % period;
         b.ctrl.copy_from_slice(&table[bi][t * nu..(t + 1) * nu]);
     };
+    // solver statistics over the warm-up (kept out of the timed run)
+    let (it_sum, it_max, rows_sum, samples) = (
+        AtomicU64::new(0),
+        AtomicU32::new(0),
+        AtomicU64::new(0),
+        AtomicU64::new(0),
+    );
+    let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
+        if s > 0 {
+            let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
+            let mut sum = 0u64;
+            let mut mx = 0u32;
+            for &k in &b.solver.niter[..lanes] {
+                sum += k as u64;
+                mx = mx.max(k);
+            }
+            let live = if lanes >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << lanes) - 1
+            };
+            let rows: u64 = b
+                .efc
+                .present
+                .iter()
+                .map(|&p| (p & live).count_ones() as u64)
+                .sum();
+            it_sum.fetch_add(sum, Ordering::Relaxed);
+            it_max.fetch_max(mx, Ordering::Relaxed);
+            rows_sum.fetch_add(rows, Ordering::Relaxed);
+            samples.fetch_add(lanes as u64, Ordering::Relaxed);
+        }
+        ctrl(bi, s, b);
+    };
     if args.warmup > 0 {
-        step_batch_with(m, &mut d, args.warmup, &ctrl);
+        step_batch_with(m, &mut d, args.warmup, &ctrl_stats);
     }
+    let ns = samples.load(Ordering::Relaxed).max(1) as f64;
+    let solver = SolverStats {
+        iterations_mean: it_sum.load(Ordering::Relaxed) as f64 / ns,
+        iterations_max: it_max.load(Ordering::Relaxed),
+        rows_mean: rows_sum.load(Ordering::Relaxed) as f64 / ns,
+    };
     let c0 = process_cpu_seconds();
     let t0 = Instant::now();
     let rep = step_batch_with(m, &mut d, args.steps, &ctrl);
@@ -147,6 +203,7 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         cpu_seconds: cpu,
         steps_per_cpu_sec: cpu.map(|c| total / c),
         diverged: rep.diverged,
+        solver,
     })
 }
 
@@ -197,16 +254,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             report.model, report.precision, report.lanes, report.isa, report.threads, flops
         );
         println!(
-            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14}",
-            "num_envs", "steps", "seconds", "steps/s", "ns/step", "GFLOP/s", "steps/cpu-s"
+            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14} {:>14} {:>9}",
+            "num_envs",
+            "steps",
+            "seconds",
+            "steps/s",
+            "ns/step",
+            "GFLOP/s",
+            "steps/cpu-s",
+            "solver it/max",
+            "rows"
         );
         for r in &report.rows {
             let per_cpu = r
                 .steps_per_cpu_sec
                 .map_or("-".to_string(), |x| format!("{x:.0}"));
+            let it = format!(
+                "{:.2}/{}",
+                r.solver.iterations_mean, r.solver.iterations_max
+            );
             println!(
-                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14}",
-                r.num_envs, r.steps, r.seconds, r.steps_per_sec, r.ns_per_step, r.gflops, per_cpu
+                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14} {:>14} {:>9.2}",
+                r.num_envs,
+                r.steps,
+                r.seconds,
+                r.steps_per_sec,
+                r.ns_per_step,
+                r.gflops,
+                per_cpu,
+                it,
+                r.solver.rows_mean
             );
         }
     }

@@ -23,11 +23,31 @@ pub struct InfoArgs {
 /// Compile `args.path` and print it; a bad file is an error naming file,
 /// line, element and attribute.
 pub fn run_info(args: InfoArgs) -> anyhow::Result<()> {
-    let model = horde_mjcf::load_file(&args.path)?;
+    let (model, report) = horde_mjcf::load_file_report(&args.path)?;
     let text = if args.json {
-        serde_json::to_string_pretty(&info_json(&model))? + "\n"
+        let mut v = info_json(&model);
+        v["ignored"] = report
+            .ignored
+            .iter()
+            .map(|i| json!({"element": i.element, "line": i.line, "what": i.what}))
+            .collect();
+        v["simulated"] = match model.check_supported() {
+            Ok(()) => Value::Bool(true),
+            Err(e) => Value::String(e.to_string()),
+        };
+        serde_json::to_string_pretty(&v)? + "\n"
     } else {
-        summary(&model, &args.path.display().to_string())
+        let mut s = summary(&model, &args.path.display().to_string());
+        if !report.ignored.is_empty() {
+            let _ = writeln!(s, "ignored (no effect on dynamics):");
+            for i in &report.ignored {
+                let _ = writeln!(s, "  line {:<5} <{}> {}", i.line, i.element, i.what);
+            }
+        }
+        if let Err(e) = model.check_supported() {
+            let _ = writeln!(s, "not simulated yet: {e}");
+        }
+        s
     };
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
@@ -66,6 +86,12 @@ pub fn info_json(m: &Model) -> Value {
                 "dofadr": m.jnt_dofadr[j],
                 "pos": m.jnt_pos[j],
                 "axis": m.jnt_axis[j],
+                "limited": m.jnt_limited[j],
+                "range": m.jnt_range[j],
+                "margin": m.jnt_margin[j],
+                "solref": m.jnt_solref[j],
+                "solimp": m.jnt_solimp[j],
+                "stiffness": m.jnt_stiffness[j],
             })
         })
         .collect();
@@ -81,6 +107,18 @@ pub fn info_json(m: &Model) -> Value {
         "joints": joints,
         "dof_armature": m.dof_armature,
         "dof_damping": m.dof_damping,
+        "dof_frictionloss": m.dof_frictionloss,
+        "qpos0": m.qpos0,
+        "qpos_spring": m.qpos_spring,
+        "option": {
+            "integrator": m.opt.integrator.as_str(),
+            "iterations": m.opt.iterations,
+            "tolerance": m.opt.tolerance,
+            "ls_iterations": m.opt.ls_iterations,
+            "ls_tolerance": m.opt.ls_tolerance,
+            "impratio": m.opt.impratio,
+            "disableflags": m.opt.disableflags,
+        },
         "actuator_gear": m.actuator_gear,
         "actuator_ctrlrange": m.actuator_ctrlrange,
         "actuator_ctrllimited": m.actuator_ctrllimited,
@@ -104,8 +142,13 @@ fn summary(m: &Model, path: &str) -> String {
     );
     let _ = writeln!(
         s,
-        "  timestep {}  gravity {:?}  integrator Euler  eulerdamp {}",
-        m.opt.timestep, m.opt.gravity, m.opt.eulerdamp
+        "  timestep {}  gravity {:?}  integrator {}  eulerdamp {}  solver Newton (iterations {}, tolerance {})",
+        m.opt.timestep,
+        m.opt.gravity,
+        m.opt.integrator.as_str(),
+        m.opt.eulerdamp,
+        m.opt.iterations,
+        m.opt.tolerance
     );
     let _ = writeln!(s, "bodies:");
     for i in 1..m.nbody {

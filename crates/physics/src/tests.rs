@@ -177,16 +177,25 @@ fn nan_in_one_world_leaves_the_others_bitwise_unchanged() {
 
 #[test]
 fn unsupported_models_are_rejected() {
+    // limits are simulated; a fractional solimp power is not
     let mut m = from_fixture(&fixture("cartpole"));
     m.jnt_limited[1] = true;
+    m.jnt_range[1] = [-1.0, 1.0];
+    assert!(Data::<f64>::new(&m, 4).is_ok());
+    m.jnt_solimp[1][4] = 2.5;
     let e = Data::<f64>::new(&m, 4).unwrap_err();
-    assert!(e.to_string().contains("limits are not enforced"), "{e}");
+    assert!(e.to_string().contains("power 2.5"), "{e}");
+    // a geom pair that the filters let touch: contacts are not simulated yet
     let mut m = from_fixture(&fixture("cartpole"));
     m.geom_contype[0] = 1;
-    assert!(Data::<f32>::new(&m, 4)
-        .unwrap_err()
-        .to_string()
-        .contains("contacts"));
+    m.geom_conaffinity[1] = 1;
+    assert!(
+        Data::<f32>::new(&m, 4).is_ok(),
+        "parent and child never collide"
+    );
+    m.opt.disableflags |= crate::model::disable::FILTERPARENT;
+    let e = Data::<f32>::new(&m, 4).unwrap_err().to_string();
+    assert!(e.contains("geoms 0") && e.contains("contacts"), "{e}");
     let mut m = from_fixture(&fixture("cartpole"));
     m.body_parentid[2] = 2;
     assert!(Data::<f32>::new(&m, 4).is_err());

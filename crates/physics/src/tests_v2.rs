@@ -84,3 +84,132 @@ fn lanes_match_scalars_bitwise_under_the_solver() {
         assert_eq!(run::<f32>(name), run::<F32x16>(name), "{name}");
     }
 }
+
+/// A batch of `n` worlds of `name` from the fixture's recorded states
+/// (every 7th step of each case, cycling), stepped `steps` times.
+fn batch_run(name: &str, n: usize, steps: usize, threads: usize) -> Vec<Vec<u64>> {
+    use crate::data::Data;
+    let f = fixture_v2(name);
+    let m = from_fixture_v2(&f);
+    let fx = FixtureV2::parse(&f.to_string()).unwrap();
+    let mut d = Data::<F64x8>::new(&m, n).unwrap();
+    for w in 0..n {
+        let c = &fx.cases[w % fx.cases.len()];
+        let t = (7 * w) % fx.nsteps;
+        d.set_world(w, &c.qpos[t], &c.qvel[t]);
+        d.set_qacc_warmstart(w, &c.qacc_warmstart[t]);
+        d.set_ctrl(w, &c.ctrl[t]);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| crate::step_batch(&m, &mut d, steps));
+    (0..n)
+        .map(|w| {
+            d.qpos(w)
+                .iter()
+                .chain(&d.qvel(w))
+                .chain(&d.qacc(w))
+                .chain(&d.qacc_warmstart(w))
+                .map(|x| x.to_bits())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn threads_and_batching_do_not_change_a_world_under_the_solver() {
+    for name in ["limits_arm", "reacher"] {
+        let a = batch_run(name, 37, 20, 1);
+        let b = batch_run(name, 37, 20, 2);
+        assert_eq!(a, b, "{name}: 1 vs 2 threads");
+        // the first 9 worlds alone (other block sizes and neighbours)
+        let c = batch_run(name, 9, 20, 2);
+        assert_eq!(a[..9], c[..], "{name}: 37 vs 9 worlds");
+    }
+}
+
+#[test]
+fn a_diverging_world_under_the_solver_is_flagged_and_isolated() {
+    use crate::data::Data;
+    let f = fixture_v2("limits_arm");
+    let m = from_fixture_v2(&f);
+    let fx = FixtureV2::parse(&f.to_string()).unwrap();
+    let mk = |bad: bool| {
+        let mut d = Data::<F32x16>::new(&m, 20).unwrap();
+        for w in 0..20 {
+            let c = &fx.cases[w % 6];
+            let mut v = c.qvel[w].clone();
+            if bad && w == 5 {
+                v[1] = f64::NAN;
+            }
+            d.set_world(w, &c.qpos[w], &v);
+            d.set_ctrl(w, &c.ctrl[w]);
+        }
+        let rep = crate::step_batch(&m, &mut d, 30);
+        (d, rep)
+    };
+    let (clean, _) = mk(false);
+    let (dirty, rep) = mk(true);
+    assert_eq!(rep.newly_diverged, vec![5]);
+    for w in (0..20).filter(|&w| w != 5) {
+        assert_eq!(clean.qpos(w), dirty.qpos(w), "world {w}");
+        assert_eq!(clean.qvel(w), dirty.qvel(w), "world {w}");
+    }
+}
+
+#[test]
+fn quaternion_integration_matches_the_exponential_map() {
+    use crate::consts::Consts;
+    use crate::integrate::integrate_pos;
+    let f = fixture_v2("ball_chain");
+    let m = from_fixture_v2(&f);
+    let c = Consts::<f64>::new(&m);
+    // a ball joint turning at a constant body-frame rate w for time h
+    // ends at q * (cos(|w| h / 2), sin(|w| h / 2) w / |w|)
+    let q0 = [0.8f64, 0.2, -0.4, 0.4];
+    let n = q0.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let q0 = q0.map(|x| x / n);
+    let w = [0.3, -1.2, 2.0];
+    let h = 0.05;
+    let mut qpos = m.qpos0.clone();
+    qpos[..4].copy_from_slice(&q0);
+    let mut qvel = vec![0.0; m.nv];
+    qvel[..3].copy_from_slice(&w);
+    integrate_pos(&c, &mut qpos, &qvel, h);
+    let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    let (s, co) = (0.5 * wn * h).sin_cos();
+    let r = [co, s * w[0] / wn, s * w[1] / wn, s * w[2] / wn];
+    let want = crate::spatial::quat_mul(q0, r);
+    for k in 0..4 {
+        assert!((qpos[k] - want[k]).abs() < 1e-15, "{qpos:?} vs {want:?}");
+    }
+    let norm: f64 = qpos[..4].iter().map(|x| x * x).sum();
+    assert!((norm - 1.0).abs() < 1e-15);
+    // hinge coordinates are a plain add
+    assert_eq!(qpos[8], m.qpos0[8] + h * qvel[6]);
+}
+
+#[test]
+fn rk4_qacc_is_the_weighted_acceleration_and_warmstart_the_last_stage() {
+    // MuJoCo 4.0.1 after an RK4 step: qacc = (qvel' - qvel) / h; the
+    // fixture records it, and the next step's warm start, which the
+    // one-step replay reproduces (see f64_one_step_within_the_readme_bounds)
+    use crate::data::Data;
+    let f = fixture_v2("inverted_pendulum");
+    let m = from_fixture_v2(&f);
+    let fx = FixtureV2::parse(&f.to_string()).unwrap();
+    let c = &fx.cases[1];
+    let mut d = Data::<f64>::new(&m, 1).unwrap();
+    d.set_world(0, &c.qpos[9], &c.qvel[9]);
+    d.set_qacc_warmstart(0, &c.qacc_warmstart[10]);
+    d.set_ctrl(0, &c.ctrl[10]);
+    crate::step_batch(&m, &mut d, 1);
+    let h = m.opt.timestep;
+    for k in 0..m.nv {
+        let fd = (d.qvel(0)[k] - c.qvel[9][k]) / h;
+        assert!((d.qacc(0)[k] - fd).abs() <= 1e-9 * fd.abs().max(1.0));
+        assert!((d.qacc_warmstart(0)[k] - c.qacc_warmstart[11][k]).abs() <= 1e-9);
+    }
+}
