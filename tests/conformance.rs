@@ -264,3 +264,107 @@ fn bench_physics_command_reports_every_size() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("at least 1"));
 }
+
+// ---- format 2: constraints (MuJoCo 4.0.1, tests/data/conformance_v2) ----
+
+use horde_physics::conformance_v2::{replay_v2, FixtureV2};
+
+/// The contact-free format-2 fixtures with the README's "converged vs
+/// default" figures (qpos, qvel, qacc).
+const V2: [(&str, [f64; 3]); 5] = [
+    ("limits_arm", [3.3e-11, 5.0e-10, 9.9e-07]),
+    ("inverted_pendulum", [3.4e-09, 1.4e-07, 2.3e-07]),
+    ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
+    ("reacher", [0.0, 9.9e-17, 1.9e-16]),
+    ("ball_chain", [0.0, 0.0, 0.0]),
+];
+
+fn fixture_v2_path(name: &str) -> PathBuf {
+    PathBuf::from(format!("{ROOT}/tests/data/conformance_v2/{name}.json"))
+}
+
+fn load_v2(name: &str) -> (Model, FixtureV2) {
+    let m = horde_mjcf::load_file(&model_path(name)).expect("model compiles");
+    let text = std::fs::read_to_string(fixture_v2_path(name)).unwrap();
+    (m, FixtureV2::parse(&text).unwrap())
+}
+
+#[test]
+fn v2_compiled_models_match_mujoco_within_the_issue_bounds() {
+    for (name, conv) in V2 {
+        let (m, f) = load_v2(name);
+        let r = replay_v2::<F64x8>(&m, &f).unwrap();
+        eprintln!("{name} f64: {:?} {:?}", r.one_step, r.snapshots);
+        let tol = [
+            (10.0 * conv[0]).max(1e-10),
+            (10.0 * conv[1]).max(1e-10),
+            (10.0 * conv[2]).max(1e-8),
+        ];
+        let o = &r.one_step;
+        assert!(
+            o.qpos <= tol[0] && o.qvel <= tol[1] && o.qacc <= tol[2],
+            "{name}: {o:?}"
+        );
+        let s = &r.snapshots;
+        assert_eq!(
+            s.nefc_mismatch + s.ncon_mismatch + s.efc_id_mismatch,
+            0,
+            "{name}: {s:?}"
+        );
+        let r = replay_v2::<F32x16>(&m, &f).unwrap();
+        eprintln!("{name} f32: {:?}", r.one_step);
+        let o = &r.one_step;
+        assert!(
+            o.qpos <= 1e-5 && o.qvel <= 1e-4 && o.qacc <= 1e-2,
+            "{name} f32: {o:?}"
+        );
+    }
+}
+
+#[test]
+fn v2_conformance_command_reports_and_fails_above_tolerance() {
+    let f = fixture_v2_path("limits_arm");
+    let m = model_path("limits_arm");
+    let (fs, ms) = (f.to_str().unwrap(), m.to_str().unwrap());
+    let out = horde(&["conformance", fs, "--model", ms, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["format_version"], 2);
+    for k in ["qpos", "qvel", "qacc"] {
+        assert!(v["one_step"][k].as_f64().unwrap() <= 1e-8, "{k}: {v}");
+        assert!(v["trajectory"]["max_scaled_error_50"][k].as_f64().unwrap() <= 1e-8);
+    }
+    assert_eq!(v["snapshots"]["count"], 18);
+    assert_eq!(v["snapshots"]["nefc_mismatch"], 0);
+    assert!(v["snapshots"]["max_efc_force_error"].as_f64().unwrap() <= 1e-9);
+    assert!(v["solver_iterations"]["max"].as_u64().unwrap() >= 1);
+    // an impossible tolerance: a non-zero exit that names the figure
+    let out = horde(&["conformance", fs, "--model", ms, "--tol", "0,0,0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("beyond tolerance") && err.contains("one-step qvel"),
+        "{err}"
+    );
+    // a format-2 fixture on another model is refused
+    let wrong = model_path("reacher");
+    let out = horde(&["conformance", fs, "--model", wrong.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not match"));
+}
+
+#[test]
+fn contact_models_compile_and_are_refused_at_their_first_colliding_pair() {
+    for name in ["half_cheetah", "hopper", "walker2d_v5", "ant", "drop_scene"] {
+        let m = horde_mjcf::load_file(&model_path(name)).expect("compiles");
+        let e = Data::<f32>::new(&m, 1).unwrap_err().to_string();
+        assert!(
+            e.contains("can collide") && e.contains("contacts"),
+            "{name}: {e}"
+        );
+    }
+}

@@ -37,7 +37,7 @@ pub struct Args {
     /// constraint rows differs from MuJoCo's. Default: 10x the fixtures'
     /// "converged vs default" figure with floors 1e-10 (qpos, qvel) and
     /// 1e-8 (qacc) in f64; 1e-5, 1e-4, 1e-2 in f32.
-    #[arg(long, value_delimiter = ',', num_args = 3)]
+    #[arg(long, value_delimiter = ',')]
     pub tol: Option<Vec<f64>>,
 }
 
@@ -145,6 +145,14 @@ fn run_v2(args: &Args, text: &str) -> anyhow::Result<()> {
     let model = horde_mjcf::load_file(&args.model)
         .with_context(|| format!("cannot compile model {}", args.model.display()))?;
     let f32 = args.precision == Precision::F32;
+    let tol = match &args.tol {
+        Some(t) if t.len() == 3 && t.iter().all(|x| *x >= 0.0) => [t[0], t[1], t[2]],
+        Some(t) => anyhow::bail!(
+            "--tol takes three non-negative numbers qpos,qvel,qacc (got {} values: {t:?})",
+            t.len()
+        ),
+        None => default_tol(&fixture.model, f32),
+    };
     let report = if f32 {
         replay_v2::<F32x16>(&model, &fixture)
     } else {
@@ -157,10 +165,6 @@ fn run_v2(args: &Args, text: &str) -> anyhow::Result<()> {
             args.model.display()
         )
     })?;
-    let tol = match &args.tol {
-        Some(t) => [t[0], t[1], t[2]],
-        None => default_tol(&fixture.model, f32),
-    };
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {

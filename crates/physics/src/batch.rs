@@ -2,9 +2,7 @@
 
 use rayon::prelude::*;
 
-use crate::consts::Consts;
 use crate::data::{Block, Data};
-use crate::forward::step_consts;
 use crate::model::Model;
 use crate::real::Real;
 use crate::simd::{dispatch, Kernel};
@@ -24,7 +22,6 @@ pub struct StepReport {
 }
 
 struct ChunkKernel<'a, R: Real, F> {
-    c: &'a Consts<R>,
     blocks: &'a mut [Block<R>],
     first_block: usize,
     nsteps: usize,
@@ -40,7 +37,7 @@ impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<
         for (k, b) in self.blocks.iter_mut().enumerate() {
             for s in 0..self.nsteps {
                 (self.ctrl)(self.first_block + k, s, b);
-                step_consts(self.c, b);
+                crate::forward::step_block(b);
             }
         }
     }
@@ -69,13 +66,11 @@ where
 {
     debug_assert!(m.nv == d.consts.nv && m.nbody == d.consts.nbody);
     let before: Vec<u64> = d.blocks.iter().map(|b| b.diverged_mask()).collect();
-    let c = &*d.consts;
     d.blocks
         .par_chunks_mut(CHUNK_BLOCKS)
         .enumerate()
         .for_each(|(ci, blocks)| {
             dispatch(ChunkKernel {
-                c,
                 blocks,
                 first_block: ci * CHUNK_BLOCKS,
                 nsteps,
@@ -102,7 +97,6 @@ where
 }
 
 struct ForwardKernel<'a, R: Real> {
-    c: &'a Consts<R>,
     blocks: &'a mut [Block<R>],
 }
 
@@ -111,7 +105,7 @@ impl<R: Real> Kernel for ForwardKernel<'_, R> {
     #[inline(always)]
     fn run(self) {
         for b in self.blocks.iter_mut() {
-            crate::forward::forward_consts(self.c, b);
+            crate::forward::forward_block(b);
         }
     }
 }
@@ -119,8 +113,7 @@ impl<R: Real> Kernel for ForwardKernel<'_, R> {
 /// mj_forward on every world (no integration), threaded like [`step_batch`].
 pub fn forward_batch<R: Real>(m: &Model, d: &mut Data<R>) {
     debug_assert!(m.nv == d.consts.nv);
-    let c = &*d.consts;
     d.blocks
         .par_chunks_mut(CHUNK_BLOCKS)
-        .for_each(|blocks| dispatch(ForwardKernel { c, blocks }));
+        .for_each(|blocks| dispatch(ForwardKernel { blocks }));
 }

@@ -307,13 +307,6 @@ impl Model {
                 m.geom_name[g1], m.geom_name[g2]
             )));
         }
-        let ntree = (1..m.nbody).filter(|&i| m.body_parentid[i] == 0).count();
-        if ntree > crate::solver::MAX_TREES {
-            return Err(PhysicsError::Unsupported(format!(
-                "{ntree} kinematic trees: at most {} are supported",
-                crate::solver::MAX_TREES
-            )));
-        }
         for a in 0..m.nu {
             if m.actuator_trnid[a] >= m.njnt {
                 return Err(invalid(format!(

@@ -128,28 +128,59 @@ pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 
 /// mj_forward on one block (no integration). The block carries its model
 /// constants (built by [`crate::Data::new`] from `m`); `m` is only checked
-/// for matching sizes in debug builds.
-#[inline(always)]
+/// for matching sizes in debug builds. Compiled once per number type and
+/// instruction set (its own [`crate::simd::dispatch`]) and not inlined,
+/// so that callers' kernels stay small.
+#[inline(never)]
 pub fn forward<R: Real>(m: &Model, b: &mut Block<R>) {
     debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
+    forward_block(b);
+}
+
+/// mj_step on the `R::LANES` worlds of one block, compiled for the CPU's
+/// best instruction set. The block carries its model constants (built by
+/// [`crate::Data::new`] from `m`); `m` is only checked for matching sizes
+/// in debug builds. Not inlined (see [`forward`]).
+#[inline(never)]
+pub fn step<R: Real>(m: &Model, b: &mut Block<R>) {
+    debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
+    step_block(b);
+}
+
+/// [`forward`] without the model argument.
+#[inline(never)]
+pub fn forward_block<R: Real>(b: &mut Block<R>) {
     let c: *const Consts<R> = &*b.consts;
     // SAFETY: `c` points into the heap allocation of the `Arc` held by
     // `b.consts`, which nothing below replaces or drops (the stages never
     // touch `b.consts`), so it stays valid and unaliased by mutation.
     let c = unsafe { &*c };
-    forward_consts(c, b);
+    crate::simd::dispatch(BlockKernel { c, b, step: false });
 }
 
-/// mj_step on the `R::LANES` worlds of one block. `#[inline(always)]`
-/// so that it is compiled for the caller's instruction set inside
-/// [`crate::simd::dispatch`]. The block carries its model constants (built
-/// by [`crate::Data::new`] from `m`); `m` is only checked for matching sizes
-/// in debug builds.
-#[inline(always)]
-pub fn step<R: Real>(m: &Model, b: &mut Block<R>) {
-    debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
+/// [`step`] without the model argument.
+#[inline(never)]
+pub fn step_block<R: Real>(b: &mut Block<R>) {
     let c: *const Consts<R> = &*b.consts;
-    // SAFETY: as in `forward`.
+    // SAFETY: as in `forward_block`.
     let c = unsafe { &*c };
-    step_consts(c, b);
+    crate::simd::dispatch(BlockKernel { c, b, step: true });
+}
+
+struct BlockKernel<'a, R: Real> {
+    c: &'a Consts<R>,
+    b: &'a mut Block<R>,
+    step: bool,
+}
+
+impl<R: Real> crate::simd::Kernel for BlockKernel<'_, R> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        if self.step {
+            step_consts(self.c, self.b);
+        } else {
+            forward_consts(self.c, self.b);
+        }
+    }
 }

@@ -58,6 +58,8 @@ pub struct SolverScratch<R: Real> {
     pub H: Vec<R>,
     /// 1 / diag of the Hessian factor (nv)
     pub Hdiaginv: Vec<R>,
+    /// per constraint tree, the lanes in which it has rows (an island)
+    pub island: Vec<u64>,
     /// solver iterations of the last step or forward pass, per lane
     /// (summed over islands and RK4 stages)
     pub niter: Vec<u32>,
@@ -81,6 +83,7 @@ impl<R: Real> SolverScratch<R> {
             H: vec![z; nm],
             Hdiaginv: vec![z; if nr > 0 { nv } else { 0 }],
             niter: vec![0; R::LANES],
+            island: vec![0; c.trees.len()],
         }
     }
 }
@@ -739,18 +742,21 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     }
     if c.islands {
         // dofs outside every island (per lane): qacc_smooth
-        let mut in_island = vec_mask_scratch(c);
         for (t, tree) in c.trees.iter().enumerate() {
             let m = tree.rows.iter().fold(0u64, |m, &r| m | b.efc.present[r]);
-            in_island[t] = m;
+            b.solver.island[t] = m;
         }
         for i in 0..nv {
             let t = c.dof_tree[i];
-            let m = if t == usize::MAX { 0 } else { in_island[t] };
+            let m = if t == usize::MAX {
+                0
+            } else {
+                b.solver.island[t]
+            };
             b.qacc[i] = R::blend(m, b.qacc[i], b.qacc_smooth[i]);
         }
         for (t, tree) in c.trees.iter().enumerate() {
-            let on = in_island[t];
+            let on = b.solver.island[t];
             if on == 0 {
                 continue;
             }
@@ -808,14 +814,3 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         solve_island(c, b, &isl, any);
     }
 }
-
-/// A per-tree lane-mask buffer (trees are few: a fixed-size array).
-#[inline(always)]
-fn vec_mask_scratch<R: Real>(c: &Consts<R>) -> [u64; MAX_TREES] {
-    debug_assert!(c.trees.len() <= MAX_TREES);
-    [0u64; MAX_TREES]
-}
-
-/// The most constraint trees a model may have (`Model::check_supported`
-/// refuses more).
-pub const MAX_TREES: usize = 256;
