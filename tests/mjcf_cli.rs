@@ -127,7 +127,7 @@ fn bad_file_exits_non_zero_with_the_message() {
     let bad = dir.join("bad.xml");
     std::fs::write(
         &bad,
-        "<mujoco>\n<worldbody>\n<body>\n<joint damping=\"a b\"/>\n</body>\n</worldbody>\n</mujoco>\n",
+        "<mujoco>\n<worldbody>\n<body>\n<joint armature=\"a b\"/>\n</body>\n</worldbody>\n</mujoco>\n",
     )
     .unwrap();
     let out = horde(&["model", "info", bad.to_str().unwrap(), "--json"]);
@@ -135,21 +135,21 @@ fn bad_file_exits_non_zero_with_the_message() {
     assert!(!out.status.success());
     assert!(out.stdout.is_empty(), "nothing on stdout");
     assert!(
-        stderr.contains("bad.xml:4: <joint> attribute 'damping': expected 1 number, got \"a b\""),
+        stderr.contains("bad.xml:4: <joint> attribute 'armature': expected 1 number, got \"a b\""),
         "{stderr}"
     );
 
-    let unsupported = dir.join("ball.xml");
+    let unsupported = dir.join("hfield.xml");
     std::fs::write(
         &unsupported,
-        "<mujoco>\n<worldbody>\n<body>\n<joint type=\"ball\"/>\n</body>\n</worldbody>\n</mujoco>\n",
+        "<mujoco>\n<worldbody>\n<body>\n<geom type=\"hfield\" size=\"1\"/>\n</body>\n</worldbody>\n</mujoco>\n",
     )
     .unwrap();
     let out = horde(&["model", "info", unsupported.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!out.status.success());
     assert!(
-        stderr.contains("ball.xml:4: <joint> attribute 'type'"),
+        stderr.contains("hfield.xml:4: <geom> attribute 'type'"),
         "{stderr}"
     );
     assert!(stderr.contains("not supported yet"), "{stderr}");

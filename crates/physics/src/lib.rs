@@ -1,7 +1,9 @@
-//! Batched MuJoCo-compatible rigid-body dynamics: MuJoCo's `mj_step` (Euler
-//! integrator, no contacts or constraints) for kinematic trees of hinge and
-//! slide joints, written once generically over the number type ([`Real`])
-//! and run on `f64`, `f32` or SIMD lanes of many worlds at once.
+//! Batched MuJoCo-compatible rigid-body dynamics: MuJoCo's `mj_step`
+//! (Euler or RK4) for kinematic trees of hinge, slide, ball and free
+//! joints with joint limits and dof friction loss solved by MuJoCo's
+//! Newton solver (no contacts yet), written once generically over the
+//! number type ([`Real`]) and run on `f64`, `f32` or SIMD lanes of many
+//! worlds at once.
 //!
 //! # Shape
 //! - [`Model`] (frozen contract, `f64`, MuJoCo names) is turned by
@@ -10,11 +12,18 @@
 //! - [`Data`] holds `nworld` worlds in [`Block`]s of `R::LANES` worlds
 //!   (structure of arrays, `mjData` field names).
 //! - The stages, MuJoCo's names and order, each `fn(&Consts<R>, &mut
-//!   Block<R>)` with the data contract as its first doc line:
+//!   Block<R>)` with the data contract as its first doc line, grouped as
+//!   `mj_forward` groups them: position ([`forward::fwd_position`]:
 //!   [`smooth::kinematics`], [`smooth::com_pos`], [`smooth::crb`],
-//!   [`smooth::make_m`], [`smooth::factor_m`], [`smooth::com_vel`],
-//!   [`passive::passive`], [`smooth::rne`], [`actuation::actuation`],
-//!   [`forward::fwd_acceleration`], [`integrate::euler`].
+//!   [`smooth::make_m`], [`smooth::factor_m`],
+//!   [`constraint::make_constraint`]), velocity ([`forward::fwd_velocity`]:
+//!   [`smooth::com_vel`], [`passive::passive`], [`smooth::rne`],
+//!   [`constraint::reference_constraint`]), [`actuation::actuation`],
+//!   [`forward::fwd_acceleration`], [`solver::fwd_constraint`] (warm start
+//!   and the Newton solver; the lane rule is in [`solver`]'s docs), then
+//!   [`integrate::euler`] or [`integrate::rk4`].
+//! - [`setconst`]: `dof_invweight0` and `meaninertia` from a pass at
+//!   `qpos0`, as `mj_setConst`.
 //! - [`step`] / [`forward`]: one block; [`step_batch`]: all worlds, rayon
 //!   over fixed chunks, each compiled for the CPU's best instruction set by
 //!   [`simd::dispatch`].
