@@ -88,9 +88,15 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<cli::Interrupted>() {
+            Some(i) => {
+                cli::err_line(format_args!("{i}"));
+                ExitCode::from(130)
+            }
+            None => {
+                cli::err_line(format_args!("error: {e:#}"));
+                ExitCode::FAILURE
+            }
+        },
     }
 }

@@ -351,7 +351,7 @@ fn wallclock_upserts_its_tier_and_rewrites_the_readme_table() {
         "wallclock",
         "--csv",
         s(&csv),
-        "--readme",
+        "--update-readme",
         s(&readme),
         "--tier",
         "cpu-test",
@@ -431,7 +431,7 @@ fn wallclock_failures_write_nothing() {
         "wallclock",
         "--csv",
         s(&csv),
-        "--readme",
+        "--update-readme",
         s(&readme),
         "--train-args",
         "--num-envs 0",
@@ -450,28 +450,41 @@ fn wallclock_failures_write_nothing() {
         "wallclock",
         "--csv",
         s(&csv),
-        "--readme",
+        "--update-readme",
         s(&readme),
         "--train-args",
         TINY_TRAIN,
     ]));
     assert!(err.contains("wallclock:begin"), "{err}");
     assert_eq!(std::fs::read_to_string(&csv).unwrap(), csv_before);
-    // A malformed table is refused.
-    std::fs::write(&csv, "not,a,wallclock,table\n").unwrap();
+    // A malformed table is refused, naming the file it read.
+    let other = d.join("other.csv");
+    std::fs::write(&other, "not,a,wallclock,table\n").unwrap();
+    let err = failed(&horde(&[
+        "wallclock",
+        "--csv",
+        s(&other),
+        "--train-args",
+        TINY_TRAIN,
+    ]));
+    assert!(err.contains("other.csv: line 1"), "{err}");
+    assert!(!err.contains("wallclock.csv"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&other).unwrap(),
+        "not,a,wallclock,table\n"
+    );
+    // A missing README is an error naming it.
     let err = failed(&horde(&[
         "wallclock",
         "--csv",
         s(&csv),
-        "--no-readme",
+        "--update-readme",
+        s(&d.join("NOPE.md")),
         "--train-args",
         TINY_TRAIN,
     ]));
-    assert!(err.contains("wallclock.csv"), "{err}");
-    assert_eq!(
-        std::fs::read_to_string(&csv).unwrap(),
-        "not,a,wallclock,table\n"
-    );
+    assert!(err.contains("NOPE.md"), "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
     std::fs::remove_dir_all(&d).ok();
 }
 
@@ -480,14 +493,19 @@ fn wallclock_starts_a_new_table_with_pending_gpu_tiers() {
     let _serial = serial();
     let d = temp_dir("wallclock-new");
     let csv = d.join("wallclock.csv");
-    ok(&horde(&[
-        "wallclock",
-        "--csv",
-        s(&csv),
-        "--no-readme",
-        "--train-args",
-        TINY_TRAIN,
-    ]));
+    // Run where a README.md with the markers lies: without --update-readme
+    // it is not touched.
+    let readme_before = "a\n<!-- wallclock:begin -->\nold\n<!-- wallclock:end -->\n";
+    std::fs::write(d.join("README.md"), readme_before).unwrap();
+    ok(&Command::new(env!("CARGO_BIN_EXE_horde"))
+        .args(["wallclock", "--csv", s(&csv), "--train-args", TINY_TRAIN])
+        .current_dir(&d)
+        .output()
+        .unwrap());
+    assert_eq!(
+        std::fs::read_to_string(d.join("README.md")).unwrap(),
+        readme_before
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
@@ -519,8 +537,12 @@ fn wallclock_starts_a_new_table_with_pending_gpu_tiers() {
 /// The sweep's samples are equal windows of env steps (16 iterations of 16
 /// envs against one of 256), so that load from other processes falls alike on
 /// both; three sweeps are taken and each num_envs keeps its best.
+///
+/// In the slow suite (`cargo test --release -- --ignored`): it times the
+/// machine, so it can fail on a correct build when other processes load the
+/// cores.
 #[test]
-#[cfg_attr(debug_assertions, ignore = "timing: run with --release")]
+#[ignore = "slow suite (timing): cargo test --release -- --ignored"]
 fn predict_then_run_256_envs_outrun_16() {
     let _serial = serial();
     let d = temp_dir("predict-sweep");

@@ -79,8 +79,49 @@ pub struct Report {
     pub rows: Vec<Row>,
 }
 
+/// Refuses a size that cannot fit in memory, then, if it would take more
+/// than a few seconds, says so with an estimate (one step of a small batch,
+/// timed and extrapolated).
+fn check_size(args: &Args, num_envs: usize) -> anyhow::Result<()> {
+    let probe_n = num_envs.min(256);
+    let mut probe = horde_env::make(
+        &args.task,
+        &EnvConfig {
+            num_envs: probe_n,
+            precision: args.precision,
+        },
+    )
+    .context("building the env")?;
+    let (od, ad, nq) = (probe.obs_dim(), probe.act_dim(), probe.nq());
+    let mut e = horde_ppo::memory::Estimate::default();
+    e.add(
+        "--num-envs",
+        num_envs,
+        &format!("{num_envs} envs of {}", args.task),
+        num_envs as f64 * (horde_ppo::memory::env_bytes_per_env(od, ad, nq) + 4.0 * ad as f64),
+    );
+    e.check()?;
+    let actions = vec![0.0f32; probe_n * ad];
+    let t0 = Instant::now();
+    probe.step(&actions);
+    let per_env_step = t0.elapsed().as_secs_f64() / probe_n as f64;
+    let threads = rayon::current_num_threads().max(1) as f64;
+    let par = (num_envs as f64 / probe_n as f64).min(threads).max(1.0);
+    let est = per_env_step * num_envs as f64 * (args.warmup + args.steps) as f64 / par;
+    if est > super::slow_secs() {
+        errln!(
+            "num_envs {num_envs}: this size will take about {est:.1} s ({} warm-up + {} timed \
+             steps of {num_envs} envs, extrapolated from one step of a small batch)",
+            args.warmup,
+            args.steps
+        );
+    }
+    Ok(())
+}
+
 /// Measures one size in the current rayon pool.
 pub fn measure(args: &Args, num_envs: usize) -> anyhow::Result<Row> {
+    check_size(args, num_envs)?;
     let cfg = EnvConfig {
         num_envs,
         precision: args.precision,
@@ -138,15 +179,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let threads = pool.current_num_threads();
     let mut rows = Vec::new();
     if !args.json {
-        println!(
+        outln!(
             "{:>9} {:>8} {:>10} {:>16} {:>16} {:>16}",
-            "num_envs", "steps", "seconds", "env-steps/s", "step-only/s", "per-cpu-s"
+            "num_envs",
+            "steps",
+            "seconds",
+            "env-steps/s",
+            "step-only/s",
+            "per-cpu-s"
         );
     }
     for &n in &args.num_envs {
         let row = pool.install(|| measure(&args, n))?;
         if !args.json {
-            println!(
+            outln!(
                 "{:>9} {:>8} {:>10.4} {:>16.0} {:>16.0} {:>16.0}",
                 row.num_envs,
                 row.steps,
@@ -165,7 +211,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             threads,
             rows,
         };
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     }
     Ok(())
 }

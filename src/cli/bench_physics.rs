@@ -20,9 +20,10 @@ pub enum Precision {
 /// Physics steps per second vs number of worlds.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// MJCF model.
-    #[arg(long, default_value = "assets/models/cartpole.xml")]
-    pub model: PathBuf,
+    /// MJCF model [default: the cartpole shipped in the binary, the same as
+    /// assets/models/cartpole.xml].
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// Comma-separated numbers of worlds.
     #[arg(long, value_delimiter = ',', default_value = "16,256,4096,65536")]
     pub num_envs: Vec<usize>,
@@ -95,7 +96,61 @@ pub struct Report {
 /// Steps of random controls generated per world (before timing) and cycled.
 const CTRL_PERIOD: usize = 64;
 
+/// The default model, shipped in the binary so that `bench physics` runs
+/// from any directory.
+const CARTPOLE_XML: &str = include_str!("../../assets/models/cartpole.xml");
+
+/// Bytes one world of `m` takes in lanes of `R` (mjData's per-world arrays:
+/// generous upper bounds from nq/nv/nbody/nu, the dense mass matrix and its
+/// factor included, plus the control table).
+fn bytes_per_world<R: Real>(m: &Model, period: usize) -> f64 {
+    let s = (std::mem::size_of::<R>() / R::LANES) as f64;
+    let (nq, nv, nb, nu) = (m.nq as f64, m.nv as f64, m.nbody as f64, m.nu as f64);
+    s * (nq + 16.0 * nv + 3.0 * nv * nv + 100.0 * nb + 4.0 * nu + 8.0)
+        + 16.0
+        + s * period as f64 * nu
+}
+
+/// Refuses a size that cannot fit in memory, before allocating it.
+fn check_memory<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<()> {
+    let period = CTRL_PERIOD.min(args.steps.max(args.warmup).max(1));
+    // Whole blocks of lanes are allocated.
+    let worlds = n.div_ceil(R::LANES) as f64 * R::LANES as f64;
+    let mut e = horde_ppo::memory::Estimate::default();
+    e.add(
+        "--num-envs",
+        n,
+        &format!("{n} worlds of {} bodies, nv = {}", m.nbody, m.nv),
+        worlds * bytes_per_world::<R>(m, period),
+    );
+    Ok(e.check()?)
+}
+
+/// Times one step of a small batch and extrapolates to `n` worlds and
+/// `warmup + steps` steps: the estimated seconds of this size.
+fn estimate_secs<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<f64> {
+    let probe_n = n.min(4 * R::LANES);
+    let mut d = Data::<R>::new(m, probe_n)?;
+    let t0 = Instant::now();
+    step_batch_with(m, &mut d, 1, &|_, _, _| {});
+    let per_world_step = t0.elapsed().as_secs_f64() / probe_n as f64;
+    // The batch runs on all threads; the probe on one block per thread.
+    let threads = rayon::current_num_threads().max(1) as f64;
+    let par = (n as f64 / probe_n as f64).min(threads).max(1.0);
+    Ok(per_world_step * n as f64 * (args.warmup + args.steps) as f64 / par)
+}
+
 fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
+    check_memory::<R>(m, n, args)?;
+    let est = estimate_secs::<R>(m, n, args)?;
+    if est > super::slow_secs() {
+        errln!(
+            "num_envs {n}: this size will take about {est:.1} s ({} warm-up + {} timed steps of \
+             {n} worlds, extrapolated from one step of a small batch)",
+            args.warmup,
+            args.steps
+        );
+    }
     let mut d = Data::<R>::new(m, n)?;
     let nu = m.nu;
     let nblock = d.blocks.len();
@@ -158,8 +213,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.steps == 0 {
         anyhow::bail!("--steps must be at least 1");
     }
-    let model = horde_mjcf::load_file(&args.model)
-        .with_context(|| format!("cannot compile model {}", args.model.display()))?;
+    let (model, model_name) = match &args.model {
+        Some(path) => (
+            horde_mjcf::load_file(path)
+                .with_context(|| format!("cannot compile model {}", path.display()))?,
+            path.display().to_string(),
+        ),
+        None => (
+            horde_mjcf::load_str(CARTPOLE_XML, "cartpole.xml")
+                .context("cannot compile the built-in cartpole model")?,
+            "cartpole.xml (built in)".to_string(),
+        ),
+    };
+    if args.steps < args.warmup {
+        errln!(
+            "note: --steps {} is below --warmup {}: every size runs {} untimed warm-up steps per \
+             world, then the {} timed ones",
+            args.steps,
+            args.warmup,
+            args.warmup,
+            args.steps
+        );
+    }
     let flops = flops_per_step(&model).context("model not supported by the engine")?;
     let pool = super::thread_pool(args.threads)?;
     let mut rows = vec![];
@@ -176,7 +251,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Precision::F64 => ("f64", F64x8::NAME),
     };
     let report = Report {
-        model: args.model.display().to_string(),
+        model: model_name,
         precision: precision.into(),
         lanes: lanes.into(),
         isa: simd::detect().as_str().into(),
@@ -190,23 +265,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows,
     };
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "{} {} ({}, {}), {} threads, {} FLOPs per step",
-            report.model, report.precision, report.lanes, report.isa, report.threads, flops
+            report.model,
+            report.precision,
+            report.lanes,
+            report.isa,
+            report.threads,
+            flops
         );
-        println!(
-            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14}",
-            "num_envs", "steps", "seconds", "steps/s", "ns/step", "GFLOP/s", "steps/cpu-s"
+        outln!(
+            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14} {:>9}",
+            "num_envs",
+            "steps",
+            "seconds",
+            "steps/s",
+            "ns/step",
+            "GFLOP/s",
+            "steps/cpu-s",
+            "diverged"
         );
         for r in &report.rows {
             let per_cpu = r
                 .steps_per_cpu_sec
                 .map_or("-".to_string(), |x| format!("{x:.0}"));
-            println!(
-                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14}",
-                r.num_envs, r.steps, r.seconds, r.steps_per_sec, r.ns_per_step, r.gflops, per_cpu
+            outln!(
+                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14} {:>9}",
+                r.num_envs,
+                r.steps,
+                r.seconds,
+                r.steps_per_sec,
+                r.ns_per_step,
+                r.gflops,
+                per_cpu,
+                r.diverged
             );
         }
     }

@@ -41,14 +41,22 @@ pub fn run(args: Args) -> Result<()> {
             };
             let mut trainer = Trainer::new(cfg.clone())?;
             let (rollout_flops, update_flops) = trainer.flops_per_iteration();
-            for _ in 0..args.warmup {
-                trainer.iterate(&mut |_, _| {})?;
-            }
             let (mut roll, mut upd) = (0.0, 0.0);
-            for _ in 0..args.iters {
+            for k in 0..args.warmup + args.iters {
                 let (_, t) = trainer.iterate(&mut |_, _| {})?;
-                roll += t.rollout_s;
-                upd += t.update_s;
+                let left = args.warmup + args.iters - k - 1;
+                let est = (t.rollout_s + t.update_s) * left as f64;
+                if k == 0 && est > super::slow_secs() {
+                    errln!(
+                        "num_envs {n}: the other {left} iterations of this size will take about \
+                         {est:.1} s (the first took {:.2} s)",
+                        t.rollout_s + t.update_s
+                    );
+                }
+                if k >= args.warmup {
+                    roll += t.rollout_s;
+                    upd += t.update_s;
+                }
             }
             let k = args.iters as f64;
             let (roll, upd) = (roll / k, upd / k);
@@ -65,7 +73,7 @@ pub fn run(args: Args) -> Result<()> {
                 "update_flops_per_env_step": update_flops / cfg.batch_size() as f64,
             }));
             if !args.json {
-                println!(
+                outln!(
                     "num_envs {n:>6}  {:>11} env-steps/s  iter {:.4}s = rollout {:.4}s + update {:.4}s  update {:.1} GFLOP/s",
                     horde_lab::sweep_analysis::fmt_rate(sps),
                     roll + upd,
@@ -77,7 +85,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         if args.json {
             let v = serde_json::json!({"threads": threads, "results": rows});
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            outln!("{}", serde_json::to_string_pretty(&v)?);
         }
         Ok(())
     })

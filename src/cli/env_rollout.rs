@@ -14,7 +14,7 @@ pub enum Policy {
 /// Roll out a policy until `--episodes` episodes have finished.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task name (see `horde_env::task_names`).
+    /// Task name (known tasks: cartpole).
     #[arg(long, default_value = "cartpole")]
     pub task: String,
     /// Policy that picks the actions.
@@ -128,9 +128,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let pool = super::thread_pool(args.threads)?;
     let stats = pool.install(|| rollout(&args))?;
     if args.json {
-        println!("{}", serde_json::to_string(&stats)?);
+        outln!("{}", serde_json::to_string(&stats)?);
     } else {
-        println!(
+        outln!(
             "{} episodes of {} ({} envs, seed {}): length mean {:.3} std {:.3} min {} max {}; \
              {} env steps; mean return {:.3}; {} diverged",
             stats.episodes,

@@ -1,6 +1,6 @@
 //! `horde eval --load PATH`: the deterministic evaluation of a saved policy.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::PathBuf;
 
 /// Arguments of `horde eval`.
@@ -18,19 +18,23 @@ pub struct Args {
     /// Worker threads (results do not depend on it) [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Print the result as JSON.
-    #[arg(long)]
-    pub json: bool,
+    /// Write the result as JSON to this file (`-` or no value: stdout).
+    #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "-")]
+    pub json: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<()> {
+    super::check_paths(
+        &[("--json", args.json.as_deref())],
+        &[("--load", Some(&args.load))],
+        &[],
+    )?;
     let pool = super::thread_pool(args.threads)?;
     pool.install(|| {
-        let mut trainer = horde_ppo::checkpoint::load(&args.load, None)
-            .with_context(|| format!("loading {}", args.load.display()))?;
+        let mut trainer = horde_ppo::checkpoint::load(&args.load, None)?;
         let eval = trainer.evaluate_with(args.eval_envs, args.eval_steps, &mut |_, _| {})?;
         let n = eval.returns.len();
-        if args.json {
+        if let Some(path) = &args.json {
             let v = serde_json::json!({
                 "checkpoint": args.load.display().to_string(),
                 "iteration": trainer.iteration,
@@ -38,9 +42,10 @@ pub fn run(args: Args) -> Result<()> {
                 "eval_return": eval.mean_return,
                 "eval_returns": eval.returns,
             });
-            println!("{}", serde_json::to_string_pretty(&v)?);
-        } else {
-            println!("eval: mean return {:.1} over {n} envs", eval.mean_return);
+            super::write_output(path, (serde_json::to_string_pretty(&v)? + "\n").as_bytes())?;
+        }
+        if args.json.as_deref().is_none_or(|p| !super::is_stdout(p)) {
+            outln!("eval: mean return {:.1} over {n} envs", eval.mean_return);
         }
         Ok(())
     })

@@ -111,9 +111,6 @@ impl TrainRecorder {
         if let Some(e) = self.error {
             return Err(e).context("recording the run");
         }
-        self.rec
-            .finish()
-            .write(path)
-            .with_context(|| format!("writing recording {}", path.display()))
+        super::write_output(path, self.rec.finish().to_json().as_bytes())
     }
 }

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 pub struct Args {
     /// Recording written by `horde train --record PATH.json`.
     pub input: PathBuf,
-    /// Where to write the HTML page.
+    /// Where to write the HTML page (`-`: stdout).
     #[arg(short, long, value_name = "PAGE.html")]
     pub output: PathBuf,
     /// Also show this throughput sweep (the JSON of `horde sweep --json`),
@@ -22,8 +22,15 @@ pub struct Args {
 
 /// Reads the recording (and optional sweep), renders the page, writes it atomically.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut rec = Recording::read(&args.input)
-        .with_context(|| format!("reading recording {}", args.input.display()))?;
+    super::check_paths(
+        &[("--output", Some(&args.output))],
+        &[
+            ("RUN.json", Some(&args.input)),
+            ("--sweep", args.sweep.as_deref()),
+        ],
+        &[],
+    )?;
+    let mut rec = Recording::read(&args.input)?;
     if let Some(path) = &args.sweep {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading sweep {}", path.display()))?;
@@ -42,9 +49,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("sweep {}", path.display()))?;
     }
     let page = horde_lab::replay::render_page(&rec);
-    horde_lab::write_atomic(&args.output, page.as_bytes())
-        .with_context(|| format!("writing {}", args.output.display()))?;
-    println!(
+    super::write_output(&args.output, page.as_bytes())?;
+    outln!(
         "wrote {} ({} KiB): {} clips, {} iterations{}",
         args.output.display(),
         page.len().div_ceil(1024),

@@ -4,7 +4,6 @@
 use anyhow::{Context, Result};
 use horde_lab::experiments;
 use horde_lab::seed_band::{parse_seeds, SeedReport};
-use std::io::Write as _;
 use std::path::PathBuf;
 
 /// Arguments of `horde seeds`.
@@ -54,8 +53,20 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    // Everything is checked before the first run: the seed list, the config,
-    // the comparison file.
+    // Everything is checked before the first run: the output files, the
+    // seed list, the config, the comparison file.
+    super::check_paths(
+        &[
+            ("--json", args.json.as_deref()),
+            ("--plot", args.plot.as_deref()),
+            ("--curve-plot", args.curve_plot.as_deref()),
+        ],
+        &[
+            ("--config", args.config.as_deref()),
+            ("--compare", args.compare.as_deref()),
+        ],
+        &[],
+    )?;
     let seeds = parse_seeds(&args.seeds).context("--seeds")?;
     let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
     if let Some(n) = args.num_envs {
@@ -86,14 +97,13 @@ pub fn run(args: Args) -> Result<()> {
         for (k, &seed) in seeds.iter().enumerate() {
             let r = experiments::train_seed(&base, seed)?;
             if !args.quiet {
-                eprintln!(
+                errln!(
                     "seed {seed:>6} ({:>3}/{}): eval return {:6.1}  {:.2} s",
                     k + 1,
                     seeds.len(),
                     r.eval_return,
                     r.timing.wall_s
                 );
-                let _ = std::io::stderr().flush();
             }
             out.push(r);
         }
@@ -113,31 +123,30 @@ pub fn run(args: Args) -> Result<()> {
     });
     let label = format!("horde {}", env!("CARGO_PKG_VERSION"));
     let report = SeedReport::new(&label, &base.task, solve, meta, rows)?;
-    print!("{}", report.table());
+    outp!("{}", report.table());
     if let Some(c) = &compare {
-        println!("{}: {}", c.label, c.summary.line());
+        outln!("{}: {}", c.label, c.summary.line());
         if let Some(p) = horde_lab::seed_band::Paired::of(&report, c) {
-            println!("{}", p.line(&c.label));
+            outln!("{}", p.line(&c.label));
         }
     }
-    println!(
+    outln!(
         "({} on {device}, {threads} threads, {} envs, {} env steps per run)",
-        base.task, base.num_envs, base.total_steps
+        base.task,
+        base.num_envs,
+        base.total_steps
     );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)? + "\n";
-        horde_lab::write_atomic(path, text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, text.as_bytes())?;
     }
     if let Some(path) = &args.plot {
         let svg = report.svg(compare.as_ref())?;
-        horde_lab::write_atomic(path, svg.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, svg.as_bytes())?;
     }
     if let Some(path) = &args.curve_plot {
         let svg = report.curve_svg(compare.as_ref())?;
-        horde_lab::write_atomic(path, svg.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, svg.as_bytes())?;
     }
     Ok(())
 }

@@ -4,7 +4,7 @@
 //! interleaved rounds, so that load from other processes is spread over all
 //! of them.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use horde_lab::experiments::{self, SweepMeasurement, SweepStage};
 use horde_lab::sweep_analysis::SweepReport;
 use horde_ppo::PpoConfig;
@@ -72,6 +72,14 @@ pub fn base_config(
 }
 
 pub fn run(args: Args) -> Result<()> {
+    super::check_paths(
+        &[
+            ("--json", args.json.as_deref()),
+            ("--plot", args.plot.as_deref()),
+        ],
+        &[("--config", args.config.as_deref())],
+        &[],
+    )?;
     let base = base_config(args.config.as_deref(), &args.task, args.num_steps)?;
     // Every point is validated before any is measured.
     experiments::plan_sweep(
@@ -85,7 +93,7 @@ pub fn run(args: Args) -> Result<()> {
     let threads = pool.current_num_threads();
     let quiet = args.quiet;
     if !quiet {
-        eprintln!(
+        errln!(
             "warming up {} trainers ({} iteration{} each), then {} interleaved rounds of one timed sample \
              (whole iterations covering at least {} env steps) per num_envs",
             args.num_envs.len(),
@@ -108,9 +116,9 @@ pub fn run(args: Args) -> Result<()> {
                 }
                 match stage {
                     SweepStage::WarmedUp { num_envs } => {
-                        eprintln!("  num_envs {num_envs:>6}: warmed up")
+                        errln!("  num_envs {num_envs:>6}: warmed up")
                     }
-                    SweepStage::Round { done, of } => eprintln!("  round {done}/{of} timed"),
+                    SweepStage::Round { done, of } => errln!("  round {done}/{of} timed"),
                 }
             },
         )
@@ -134,17 +142,16 @@ pub fn run(args: Args) -> Result<()> {
     });
     let rows: Vec<_> = measured.iter().map(SweepMeasurement::row).collect();
     let report = SweepReport::new(&base.task, meta, &rows)?;
-    print!("{}", report.table());
-    println!("{}", report.analysis.summary());
-    println!(
+    outp!("{}", report.table());
+    outln!("{}", report.analysis.summary());
+    outln!(
         "({} on {device}, {threads} threads, median of {} interleaved timed samples of at least {} env steps \
          after {} warm-up)",
         base.task, args.repeats, args.sample_steps, args.warmup
     );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)? + "\n";
-        horde_lab::write_atomic(path, text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, text.as_bytes())?;
     }
     if let Some(path) = &args.plot {
         let subtitle = format!(
@@ -152,8 +159,7 @@ pub fn run(args: Args) -> Result<()> {
             base.task, args.repeats, args.sample_steps
         );
         let svg = report.svg(Some(&subtitle))?;
-        horde_lab::write_atomic(path, svg.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, svg.as_bytes())?;
     }
     Ok(())
 }

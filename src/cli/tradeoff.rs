@@ -2,10 +2,9 @@
 //! num_envs. More envs buy more data per second, but the same budget then
 //! buys fewer gradient updates; the eval return says which wins.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use horde_lab::experiments::{self, TradeoffRun};
 use horde_lab::sweep_analysis::{fmt_rate, TradeoffReport};
-use std::io::Write as _;
 use std::path::PathBuf;
 
 /// Arguments of `horde tradeoff`.
@@ -48,6 +47,14 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    super::check_paths(
+        &[
+            ("--json", args.json.as_deref()),
+            ("--plot", args.plot.as_deref()),
+        ],
+        &[("--config", args.config.as_deref())],
+        &[],
+    )?;
     let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
     base.total_steps = args.total_steps;
     base.seed = args.seed;
@@ -61,16 +68,15 @@ pub fn run(args: Args) -> Result<()> {
         let mut out = Vec::new();
         for &n in &args.num_envs {
             if !args.quiet {
-                eprint!(
+                errp!(
                     "num_envs {n:>6}: training {} iterations of {} env steps ... ",
                     args.total_steps / (n * base.num_steps),
                     n * base.num_steps
                 );
-                let _ = std::io::stderr().flush();
             }
             let r = experiments::train_at(&base, n)?;
             if !args.quiet {
-                eprintln!(
+                errln!(
                     "eval return {:.1}, {} env-steps/s, {:.1} s",
                     r.eval_return,
                     fmt_rate(r.env_steps_per_sec),
@@ -105,23 +111,21 @@ pub fn run(args: Args) -> Result<()> {
         meta,
         &rows,
     )?;
-    print!("{}", report.table());
+    outp!("{}", report.table());
     for n in &notes {
-        println!("note: {n}");
+        outln!("note: {n}");
     }
-    println!(
+    outln!(
         "({} on {device}, {threads} threads, seed {}; gradient updates = iterations x {} epochs x {} minibatches)",
         base.task, args.seed, base.update_epochs, base.num_minibatches
     );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)? + "\n";
-        horde_lab::write_atomic(path, text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, text.as_bytes())?;
     }
     if let Some(path) = &args.plot {
         let svg = report.svg(None)?;
-        horde_lab::write_atomic(path, svg.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        super::write_output(path, svg.as_bytes())?;
     }
     Ok(())
 }

@@ -2,8 +2,8 @@
 //! machine (this very binary launched as `horde train --quiet --json <tmp>`,
 //! wall time from launch to exit), upserts this machine's tier in
 //! `wallclock.csv` as `measured`, keeps every other tier as it was (GPU tiers
-//! stay `pending` until measured on such hardware, never estimated), and
-//! rewrites the README table between its markers.
+//! stay `pending` until measured on such hardware, never estimated), and,
+//! with `--update-readme`, rewrites the README table between its markers.
 
 use anyhow::{bail, Context, Result};
 use horde_lab::wallclock::{replace_marked_section, utc_now_rfc3339, WallclockRow, WallclockTable};
@@ -28,13 +28,11 @@ pub struct Args {
     /// The table to update (created if missing, with the GPU tiers pending).
     #[arg(long, default_value = "wallclock.csv")]
     pub csv: PathBuf,
-    /// The README whose table (between `<!-- wallclock:begin -->` and
-    /// `<!-- wallclock:end -->`) is rewritten.
-    #[arg(long, default_value = "README.md")]
-    pub readme: PathBuf,
-    /// Do not touch any README.
-    #[arg(long)]
-    pub no_readme: bool,
+    /// Also rewrite the table of this README (between `<!-- wallclock:begin -->`
+    /// and `<!-- wallclock:end -->`); without a value, README.md. Without
+    /// this flag no README is touched.
+    #[arg(long, value_name = "README.md", num_args = 0..=1, default_missing_value = "README.md")]
+    pub update_readme: Option<PathBuf>,
     /// The tier this machine's measurement is filed under.
     #[arg(long, default_value = "cpu-local")]
     pub tier: String,
@@ -121,18 +119,23 @@ pub fn run(args: Args) -> Result<()> {
             table.ensure_pending(tier, device);
         }
     }
-    let readme = if args.no_readme {
-        None
-    } else {
-        let text = std::fs::read_to_string(&args.readme).with_context(|| {
-            format!(
-                "reading {} (pass --readme PATH, or --no-readme)",
-                args.readme.display()
-            )
-        })?;
-        replace_marked_section(&text, BEGIN_MARKER, END_MARKER, "")
-            .with_context(|| format!("{}", args.readme.display()))?;
-        Some(text)
+    super::check_paths(
+        &[
+            ("--csv", Some(&args.csv)),
+            ("--update-readme", args.update_readme.as_deref()),
+        ],
+        &[],
+        &[],
+    )?;
+    let readme = match &args.update_readme {
+        None => None,
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("--update-readme: reading {}", path.display()))?;
+            replace_marked_section(&text, BEGIN_MARKER, END_MARKER, "")
+                .with_context(|| format!("{}", path.display()))?;
+            Some((path, text))
+        }
     };
     let extra: Vec<String> = args
         .train_args
@@ -142,14 +145,14 @@ pub fn run(args: Args) -> Result<()> {
         .map(str::to_string)
         .collect();
     if !extra.is_empty() {
-        eprintln!(
+        errln!(
             "warning: --train-args {:?}: this row will not measure the default training run",
             extra.join(" ")
         );
     }
     let exe = std::env::current_exe().context("locating the horde binary")?;
     let device = horde_lab::experiments::local_device();
-    eprintln!(
+    errln!(
         "measuring `{} train --quiet` end to end on {device} ...",
         exe.display()
     );
@@ -163,14 +166,16 @@ pub fn run(args: Args) -> Result<()> {
     );
     table.upsert(row)?;
     let new_readme = readme
-        .map(|text| replace_marked_section(&text, BEGIN_MARKER, END_MARKER, &table.to_markdown()))
+        .map(|(path, text)| {
+            replace_marked_section(&text, BEGIN_MARKER, END_MARKER, &table.to_markdown())
+                .map(|t| (path, t))
+        })
         .transpose()?;
     table.write(&args.csv)?;
-    if let Some(text) = new_readme {
-        horde_lab::write_atomic(&args.readme, text.as_bytes())
-            .with_context(|| format!("writing {}", args.readme.display()))?;
+    if let Some((path, text)) = &new_readme {
+        super::write_output(path, text.as_bytes())?;
     }
-    println!(
+    outln!(
         "tier {}: {:.1} s wall, launch to exit{} on {device}",
         args.tier,
         m.wall_s,
@@ -178,13 +183,12 @@ pub fn run(args: Args) -> Result<()> {
             .map(|r| format!(" (eval return {r:.1})"))
             .unwrap_or_default()
     );
-    println!(
+    outln!(
         "updated {}{}",
         args.csv.display(),
-        if args.no_readme {
-            String::new()
-        } else {
-            format!(" and the table in {}", args.readme.display())
+        match &args.update_readme {
+            None => " (README untouched: --update-readme rewrites its table)".to_string(),
+            Some(p) => format!(" and the table in {}", p.display()),
         }
     );
     Ok(())

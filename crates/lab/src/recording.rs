@@ -66,9 +66,18 @@ pub enum RecordingError {
         /// printed once).
         cause: std::io::Error,
     },
-    /// Malformed JSON or a field of the wrong type.
+    /// Malformed JSON or a field of the wrong type (the parser's message is
+    /// part of this one, not a chained source, so it is printed once).
     #[error("not a valid recording: {0}")]
-    Json(#[from] serde_json::Error),
+    Json(serde_json::Error),
+    /// An error about the recording in a file, naming the file once.
+    #[error("recording {path}: {cause}")]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        cause: Box<RecordingError>,
+    },
     /// The `format` field is missing or not `horde-recording`.
     #[error("not a horde recording: format is {0}, expected \"horde-recording\"")]
     WrongFormat(String),
@@ -323,7 +332,7 @@ impl Recording {
     /// version are checked before anything else, so a wrong file gives a clear
     /// error rather than a missing-field message.
     pub fn from_json(text: &str) -> Result<Recording, RecordingError> {
-        let v: serde_json::Value = serde_json::from_str(text)?;
+        let v: serde_json::Value = serde_json::from_str(text).map_err(RecordingError::Json)?;
         match v.get("format") {
             Some(serde_json::Value::String(s)) if s == FORMAT => {}
             Some(other) => return Err(RecordingError::WrongFormat(other.to_string())),
@@ -342,7 +351,7 @@ impl Recording {
                 })
             }
         }
-        let r: Recording = serde_json::from_value(v)?;
+        let r: Recording = serde_json::from_value(v).map_err(RecordingError::Json)?;
         r.validate()?;
         Ok(r)
     }
@@ -390,7 +399,10 @@ impl Recording {
             path: path.to_path_buf(),
             cause,
         })?;
-        Recording::from_json(&text)
+        Recording::from_json(&text).map_err(|cause| RecordingError::InFile {
+            path: path.to_path_buf(),
+            cause: Box::new(cause),
+        })
     }
 
     /// Serialises to compact JSON.

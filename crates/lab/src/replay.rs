@@ -96,8 +96,10 @@ pub fn render_page(rec: &Recording) -> String {
             None => String::new(),
         };
         facts.push(format!(
-            "deterministic eval <strong>{:.1}</strong> over {} episodes{}",
-            e.mean_return, e.num_episodes, solved
+            "deterministic eval <strong>{}</strong> over {} episodes{}",
+            svg::fmt_value(e.mean_return),
+            e.num_episodes,
+            solved
         ));
     }
     facts.push(format!(
@@ -652,6 +654,44 @@ mod tests {
         let mut synth = rec.clone();
         synth.config["synthetic"] = true.into();
         assert!(render_page(&synth).contains("synthetic test recording, not a training run"));
+    }
+
+    /// `horde replay` panicked on a recording whose eval return was +-1e300
+    /// (a label wider than the chart reached `f64::clamp` with min > max).
+    #[test]
+    fn extreme_and_non_finite_values_render() {
+        let extremes = [
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for &v in &extremes {
+            for &w in &extremes {
+                let mut rec = recording(false);
+                if let Some(e) = &mut rec.eval {
+                    e.mean_return = v;
+                }
+                rec.iterations[1].episode_return_mean = Some(w);
+                rec.iterations[2].env_steps_per_sec = w;
+                let page = render_page(&rec);
+                let start = page.find("<div id=\"curve\"").unwrap_or(0);
+                let chart = &page[start..start + page[start..].find("</div>").unwrap_or(0)];
+                for bad in ["NaN", "inf"] {
+                    assert!(
+                        !chart.contains(bad),
+                        "eval {v}, return {w}: {bad} in the chart"
+                    );
+                }
+            }
+        }
+        let mut rec = recording(false);
+        rec.eval.as_mut().unwrap().mean_return = 1e300;
+        assert!(render_page(&rec).contains("<strong>1.00e300</strong>"));
     }
 
     #[test]

@@ -259,7 +259,7 @@ impl Chart {
         };
         let ymap = |axis: YAxis, y: f64| {
             let t = &yt[axis_idx(axis)];
-            top + ph - (y - t.lo) / (t.hi - t.lo) * ph
+            top + ph - (y.clamp(-LIMIT, LIMIT) - t.lo) / (t.hi - t.lo) * ph
         };
 
         let mut o = String::new();
@@ -451,9 +451,12 @@ impl Chart {
             let x = map.px(a.x);
             let y = ymap(a.axis, a.y);
             let tw = text_width(&a.text, 12.0);
-            let tx = x.clamp(left + tw / 2.0 + 4.0, left + pw - tw / 2.0 - 4.0);
+            if !(x.is_finite() && y.is_finite()) {
+                continue;
+            }
+            let tx = clamp_or_mid(x, left + tw / 2.0 + 4.0, left + pw - tw / 2.0 - 4.0);
             let ty = if a.below { y + 24.0 } else { y - 14.0 };
-            let ty = ty.clamp(top + 14.0, top + ph - 6.0);
+            let ty = clamp_or_mid(ty, top + 14.0, top + ph - 6.0);
             let _ = write!(
                 o,
                 r##"<g class="annotation {}" data-kind="{}">{}<text x="{tx:.1}" y="{ty:.1}" font-size="12" font-weight="600" fill="#111827" text-anchor="middle" paint-order="stroke" stroke="#ffffff" stroke-width="4">{}</text></g>"##,
@@ -511,11 +514,40 @@ fn axis_idx(a: YAxis) -> usize {
     }
 }
 
+/// The range of the finite values, each limited to +-[`LIMIT`] so that
+/// differences of extreme values stay finite.
 fn min_max(v: &[f64]) -> (f64, f64) {
     v.iter()
+        .filter(|x| x.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            let x = x.clamp(-LIMIT, LIMIT);
             (a.min(x), b.max(x))
         })
+}
+
+/// Largest magnitude an axis spans (larger values are drawn at its edge).
+const LIMIT: f64 = 1e300;
+
+/// `x` limited to `[lo, hi]`; the middle of the two where they cross (a
+/// label wider than the plot), never a panic.
+fn clamp_or_mid(x: f64, lo: f64, hi: f64) -> f64 {
+    if lo <= hi {
+        x.clamp(lo, hi)
+    } else {
+        0.5 * (lo + hi)
+    }
+}
+
+/// A value for a label: one decimal, or scientific notation when that
+/// would be long (`1.0e300`).
+pub fn fmt_value(v: f64) -> String {
+    if v.is_finite() && v.abs() < 1e9 {
+        format!("{v:.1}")
+    } else if v.is_finite() {
+        format!("{v:.2e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// Rough width of `s` at `size` px (for layout only).
@@ -583,7 +615,7 @@ fn linear_ticks(mut a: f64, mut b: f64, n: usize, from_zero: bool) -> Ticks {
     let step = nice_step((b - a) / n as f64);
     let lo = (a / step).floor() * step;
     let hi = (b / step).ceil() * step;
-    let count = ((hi - lo) / step).round() as usize;
+    let count = (((hi - lo) / step).round() as usize).min(4 * n + 4);
     let ticks = (0..=count).map(|i| lo + i as f64 * step).collect();
     Ticks {
         lo,
@@ -638,6 +670,9 @@ fn log2_ticks(a: f64, b: f64) -> Ticks {
 /// `0.25` -> `0.25`.
 pub fn fmt_tick(v: f64, step: f64) -> String {
     let a = v.abs();
+    if a >= 1e12 || !v.is_finite() {
+        return format!("{v:.1e}");
+    }
     let (div, suffix) = if a >= 1e6 && step >= 1e5 {
         (1e6, "M")
     } else if a >= 1e3 && step >= 100.0 {
@@ -865,7 +900,7 @@ pub fn learning_curve_chart(
             x: last.iteration as f64,
             y: e,
             axis: YAxis::Left,
-            text: format!("final eval {e:.1}"),
+            text: format!("final eval {}", fmt_value(e)),
             kind: "final-eval".into(),
             below: false,
             ring: true,

@@ -32,7 +32,7 @@ pub enum WallclockError {
         cause: std::io::Error,
     },
     /// Malformed CSV.
-    #[error("wallclock.csv line {line}: {msg}")]
+    #[error("line {line}: {msg}")]
     Parse {
         /// 1-based line number.
         line: usize,
@@ -46,6 +46,14 @@ pub enum WallclockError {
         tier: String,
         /// What is wrong.
         msg: String,
+    },
+    /// An error about the table in a file, naming the file once.
+    #[error("{path}: {cause}")]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        cause: Box<WallclockError>,
     },
     /// A marker missing from a document being spliced.
     #[error("marker {0:?} not found (or out of order) in the document")]
@@ -298,7 +306,10 @@ impl WallclockTable {
             path: path.to_path_buf(),
             cause,
         })?;
-        WallclockTable::parse(&text)
+        WallclockTable::parse(&text).map_err(|cause| WallclockError::InFile {
+            path: path.to_path_buf(),
+            cause: Box::new(cause),
+        })
     }
 
     /// Reads a table file, or returns an empty table when it does not exist.

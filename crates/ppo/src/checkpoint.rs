@@ -1,24 +1,66 @@
 //! Checkpoints as safetensors: the policy (actor, log_std), the critic, and
 //! the Adam state as tensors; the config, progress, per-iteration records and
 //! the env state (so `--resume` continues bit for bit) as metadata. Written
-//! atomically (temp file + rename).
+//! atomically (temp file + rename). Version 3 adds a SHA-256 checksum of the
+//! tensors and the metadata (metadata key `checksum`), so a changed byte is
+//! reported as a corrupt checkpoint; non-finite weights are refused alike.
+//! Version 2 files (no checksum) are still read.
 
 use crate::metrics::{write_atomic, IterationRecord};
 use crate::net::Net;
 use crate::train::{TrainError, Trainer};
 use crate::PpoConfig;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use sha2::{Digest, Sha256};
 use std::collections::HashMap;
 use std::path::Path;
 
 const FORMAT: &str = "horde-ppo-checkpoint";
-const VERSION: &str = "2";
+const VERSION: &str = "3";
+/// Read without a checksum.
+const OLD_VERSION: &str = "2";
+const CHECKSUM_KEY: &str = "checksum";
 
 fn err(path: &Path, message: impl ToString) -> TrainError {
     TrainError::Checkpoint {
         path: path.display().to_string(),
         message: message.to_string(),
     }
+}
+
+fn corrupt(path: &Path, what: impl std::fmt::Display) -> TrainError {
+    err(path, format!("corrupt checkpoint: {what}"))
+}
+
+/// SHA-256 over the metadata (every key but the checksum, in key order) and
+/// the tensors (in name order: name, dtype, shape, bytes), as hex.
+fn checksum<'a>(
+    meta: &HashMap<String, String>,
+    tensors: impl IntoIterator<Item = (&'a str, &'a str, &'a [usize], &'a [u8])>,
+) -> String {
+    let mut h = Sha256::new();
+    let mut keys: Vec<&String> = meta.keys().filter(|k| *k != CHECKSUM_KEY).collect();
+    keys.sort();
+    for k in keys {
+        for part in [k.as_bytes(), &[0], meta[k].as_bytes(), &[0]] {
+            h.update(part);
+        }
+    }
+    let mut ts: Vec<_> = tensors.into_iter().collect();
+    ts.sort_by(|a, b| a.0.cmp(b.0));
+    for (name, dtype, shape, data) in ts {
+        h.update(name.as_bytes());
+        h.update([0]);
+        h.update(dtype.as_bytes());
+        h.update([0]);
+        h.update((shape.len() as u64).to_le_bytes());
+        for &d in shape {
+            h.update((d as u64).to_le_bytes());
+        }
+        h.update((data.len() as u64).to_le_bytes());
+        h.update(data);
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn f32_bytes(x: &[f32]) -> Vec<u8> {
@@ -92,8 +134,15 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<(), TrainError> {
             net.adam_critic.step_count(),
         ])?,
     );
+    let sum = checksum(
+        &meta,
+        owned
+            .iter()
+            .map(|(n, s, d)| (n.as_str(), "F32", s.as_slice(), d.as_slice())),
+    );
+    meta.insert(CHECKSUM_KEY.to_string(), sum);
     let bytes = safetensors::serialize(views, &Some(meta)).map_err(|e| err(path, e))?;
-    write_atomic(path, &bytes).map_err(|e| err(path, e))
+    write_atomic(path, &bytes).map_err(|e| err(path, format!("cannot write checkpoint: {e}")))
 }
 
 mod erased {
@@ -108,26 +157,76 @@ mod erased {
     }
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, TrainError> {
-    std::fs::read(path).map_err(|e| err(path, e))
+fn contains(hay: &[u8], needle: &[u8]) -> bool {
+    hay.windows(needle.len()).any(|w| w == needle)
 }
 
-fn metadata(path: &Path, bytes: &[u8]) -> Result<HashMap<String, String>, TrainError> {
-    let (_, m) = SafeTensors::read_metadata(bytes).map_err(|e| err(path, e))?;
+fn read(path: &Path) -> Result<Vec<u8>, TrainError> {
+    std::fs::read(path).map_err(|e| err(path, format!("cannot read checkpoint: {e}")))
+}
+
+/// Parses and verifies a checkpoint: the safetensors structure, the format
+/// and version, and (version 3) the checksum of tensors and metadata.
+fn open<'b>(
+    path: &Path,
+    bytes: &'b [u8],
+) -> Result<(SafeTensors<'b>, HashMap<String, String>), TrainError> {
+    // The metadata first: a file that is not a horde checkpoint at all is
+    // told apart from a damaged one.
+    let looks_like_one = contains(bytes, FORMAT.as_bytes()) || contains(bytes, b"\"env_state\"");
+    let unreadable = |what: String| {
+        if looks_like_one {
+            corrupt(path, what)
+        } else {
+            err(path, format!("not a horde checkpoint ({what})"))
+        }
+    };
+    let (_, m) = SafeTensors::read_metadata(bytes).map_err(|e| unreadable(e.to_string()))?;
     let meta = m
         .metadata()
         .clone()
-        .ok_or_else(|| err(path, "no metadata: not a horde checkpoint"))?;
+        .ok_or_else(|| unreadable("no metadata".into()))?;
     if meta.get("format").map(String::as_str) != Some(FORMAT) {
-        return Err(err(path, "not a horde PPO checkpoint"));
+        return Err(unreadable(format!("format {:?}", meta.get("format"))));
     }
-    if meta.get("version").map(String::as_str) != Some(VERSION) {
+    let version = meta.get("version").map(String::as_str);
+    if version != Some(VERSION) && version != Some(OLD_VERSION) {
         return Err(err(
             path,
-            format!("unsupported checkpoint version {:?}", meta.get("version")),
+            format!(
+                "unsupported checkpoint version {:?} (this horde reads {OLD_VERSION} and {VERSION})",
+                meta.get("version")
+            ),
         ));
     }
-    Ok(meta)
+    let st = SafeTensors::deserialize(bytes).map_err(|e| corrupt(path, e))?;
+    // Version 3 always carries a checksum; whatever carries one is checked
+    // (a damaged version field must not switch the check off).
+    if version == Some(VERSION) || meta.contains_key(CHECKSUM_KEY) {
+        let stored = meta
+            .get(CHECKSUM_KEY)
+            .ok_or_else(|| corrupt(path, "its checksum is missing"))?;
+        let tensors = st.tensors();
+        let dtypes: Vec<String> = tensors
+            .iter()
+            .map(|(_, t)| format!("{:?}", t.dtype()))
+            .collect();
+        let computed = checksum(
+            &meta,
+            tensors
+                .iter()
+                .zip(&dtypes)
+                .map(|((n, t), d)| (n.as_str(), d.as_str(), t.shape(), t.data())),
+        );
+        if &computed != stored {
+            return Err(corrupt(
+                path,
+                "the checksum of its tensors and metadata does not match \
+                 (the file was changed or damaged after it was written)",
+            ));
+        }
+    }
+    Ok((st, meta))
 }
 
 fn field<T: serde::de::DeserializeOwned>(
@@ -138,13 +237,26 @@ fn field<T: serde::de::DeserializeOwned>(
     let s = meta
         .get(key)
         .ok_or_else(|| err(path, format!("metadata {key:?} missing")))?;
-    serde_json::from_str(s).map_err(|e| err(path, format!("metadata {key:?}: {e}")))
+    serde_json::from_str(s).map_err(|e| corrupt(path, format!("metadata {key:?}: {e}")))
 }
 
 /// The config stored in a checkpoint.
 pub fn read_config(path: &Path) -> Result<PpoConfig, TrainError> {
     let bytes = read(path)?;
-    field(path, &metadata(path, &bytes)?, "config")
+    let (_, meta) = open(path, &bytes)?;
+    field(path, &meta, "config")
+}
+
+/// The config stored in a checkpoint and its progress: (config, iterations
+/// done, env steps done).
+pub fn read_progress(path: &Path) -> Result<(PpoConfig, usize, u64), TrainError> {
+    let bytes = read(path)?;
+    let (_, meta) = open(path, &bytes)?;
+    Ok((
+        field(path, &meta, "config")?,
+        field(path, &meta, "iteration")?,
+        field(path, &meta, "env_steps")?,
+    ))
 }
 
 /// Rebuilds a trainer from a checkpoint. `cfg` replaces the stored config
@@ -152,7 +264,7 @@ pub fn read_config(path: &Path) -> Result<PpoConfig, TrainError> {
 /// differ); `None` keeps the stored one.
 pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> {
     let bytes = read(path)?;
-    let meta = metadata(path, &bytes)?;
+    let (st, meta) = open(path, &bytes)?;
     let stored: PpoConfig = field(path, &meta, "config")?;
     let cfg = cfg.unwrap_or_else(|| stored.clone());
     let same_but_budget = PpoConfig {
@@ -165,30 +277,70 @@ pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> 
             "the checkpoint was written with another config; only total_steps may change on resume",
         ));
     }
+    let iteration: usize = field(path, &meta, "iteration")?;
+    let env_steps: u64 = field(path, &meta, "env_steps")?;
+    let records = field::<Vec<IterationRecord>>(path, &meta, "records")?;
+    // Progress must be consistent: env_steps = iteration x batch (so no
+    // counter can wrap later), one record per iteration.
+    let consistent = (iteration as u64)
+        .checked_mul(stored.batch_size() as u64)
+        .is_some_and(|s| s == env_steps)
+        && records.len() == iteration;
+    if !consistent {
+        return Err(corrupt(
+            path,
+            format!(
+                "iteration {iteration}, env_steps {env_steps} and {} records do not agree \
+                 with the batch of {} env steps",
+                records.len(),
+                stored.batch_size()
+            ),
+        ));
+    }
+    if iteration > cfg.num_iterations() {
+        return Err(err(
+            path,
+            format!(
+                "total_steps = {} gives {} iterations, fewer than the {iteration} \
+                 ({env_steps} env steps) the checkpoint has done",
+                cfg.total_steps,
+                cfg.num_iterations()
+            ),
+        ));
+    }
     let mut trainer = Trainer::new(cfg)?;
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| err(path, e))?;
     let expected = tensors(&trainer.net);
     let mut loaded: Vec<Vec<f32>> = Vec::with_capacity(expected.len());
     for (name, shape, data) in &expected {
         let t = st
             .tensor(name)
-            .map_err(|_| err(path, format!("tensor {name:?} missing")))?;
+            .map_err(|_| err(path, format!("checkpoint tensor {name:?} missing")))?;
         if t.dtype() != Dtype::F32 || t.shape() != shape.as_slice() || t.data().len() != data.len()
         {
             return Err(err(
                 path,
                 format!(
-                    "tensor {name:?} has shape {:?}, expected {shape:?}",
-                    t.shape()
+                    "checkpoint tensor {name:?} has shape {:?} ({:?}), expected {shape:?} (F32)",
+                    t.shape(),
+                    t.dtype()
                 ),
             ));
         }
-        loaded.push(
-            t.data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        );
+        let values: Vec<f32> = t
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+            return Err(corrupt(
+                path,
+                format!(
+                    "tensor {name:?} holds a non-finite value ({}) at index {k}",
+                    values[k]
+                ),
+            ));
+        }
+        loaded.push(values);
     }
     let net = &mut trainer.net;
     let mut it = loaded.into_iter();
@@ -210,13 +362,17 @@ pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> 
     {
         let m = it.next().expect("m");
         let v = it.next().expect("v");
-        *adam = horde_nn::Adam::from_state(m, v, step).map_err(|e| err(path, e))?;
+        *adam = horde_nn::Adam::from_state(m, v, step)
+            .map_err(|e| err(path, format!("checkpoint optimizer state: {e}")))?;
     }
-    trainer.iteration = field(path, &meta, "iteration")?;
-    trainer.env_steps = field(path, &meta, "env_steps")?;
-    trainer.records = field::<Vec<IterationRecord>>(path, &meta, "records")?;
+    trainer.iteration = iteration;
+    trainer.env_steps = env_steps;
+    trainer.records = records;
     trainer.keys.key = horde_rng::Key(field(path, &meta, "rng_key")?);
     let snap: horde_env::EnvSnapshot = field(path, &meta, "env_state")?;
-    trainer.env_mut().restore(&snap).map_err(|e| err(path, e))?;
+    trainer
+        .env_mut()
+        .restore(&snap)
+        .map_err(|e| err(path, format!("checkpoint env state: {e}")))?;
     Ok(trainer)
 }

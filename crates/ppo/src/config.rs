@@ -19,12 +19,12 @@ pub enum ConfigError {
         reason: String,
     },
     /// The config file cannot be read.
-    #[error("cannot read config file {path}: {source}")]
+    #[error("cannot read config file {path}: {cause}")]
     Read {
         /// the file
         path: String,
         /// the I/O error
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The config file is not valid TOML for a [`PpoConfig`].
     #[error("config file {path}: {message}")]
@@ -118,14 +118,63 @@ impl Default for PpoConfig {
 impl PpoConfig {
     /// Reads a TOML file (every key optional; unknown keys are errors).
     pub fn from_toml_file(path: &Path) -> Result<PpoConfig, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        PpoConfig::default().overlay_toml_file(path)
+    }
+
+    /// This config with the keys of a TOML file set on top of it (every key
+    /// optional; unknown keys are errors).
+    pub fn overlay_toml_file(&self, path: &Path) -> Result<PpoConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
-        toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        let parse = |message: String| ConfigError::Parse {
             path: path.display().to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })
+            message: message.trim_end().to_string(),
+        };
+        // Parsed once as a config (for its messages: key, line, type), then
+        // as a table whose keys replace this config's.
+        toml::from_str::<PpoConfig>(&text).map_err(|e| parse(e.to_string()))?;
+        let file: toml::Table = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        let mut base = serde_json::to_value(self).map_err(|e| parse(e.to_string()))?;
+        let obj = base
+            .as_object_mut()
+            .ok_or_else(|| parse("config is not a table".into()))?;
+        for (k, v) in file {
+            // `lr` is an alias of learning_rate
+            let k = if k == "lr" {
+                "learning_rate".to_string()
+            } else {
+                k
+            };
+            obj.insert(
+                k,
+                serde_json::to_value(v).map_err(|e| parse(e.to_string()))?,
+            );
+        }
+        serde_json::from_value(base).map_err(|e| parse(e.to_string()))
+    }
+
+    /// The fields of `self` that differ from `other`: (key, self's value,
+    /// other's value), in declaration order.
+    pub fn differences(&self, other: &PpoConfig) -> Vec<(String, String, String)> {
+        let (a, b) = (
+            serde_json::to_value(self).unwrap_or_default(),
+            serde_json::to_value(other).unwrap_or_default(),
+        );
+        let (Some(a), Some(b)) = (a.as_object(), b.as_object()) else {
+            return Vec::new();
+        };
+        a.iter()
+            .filter(|(k, v)| b.get(*k) != Some(*v))
+            .map(|(k, v)| {
+                let show = |v: &serde_json::Value| match v {
+                    serde_json::Value::String(s) => s.clone(),
+                    v => v.to_string(),
+                };
+                (k.clone(), show(v), b.get(k).map(show).unwrap_or_default())
+            })
+            .collect()
     }
 
     /// batch_size = num_envs * num_steps.
@@ -318,6 +367,25 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("missing.toml"), "{e}");
+        // Shown through anyhow's chain, the OS error appears once.
+        let chain = format!(
+            "{:#}",
+            anyhow::Error::from(PpoConfig::from_toml_file(&dir.join("missing.toml")).unwrap_err())
+        );
+        assert_eq!(chain.matches("os error").count(), 1, "{chain}");
+        // Overlaying keeps what the file does not set.
+        std::fs::write(&p, "lr = 0.01\n").unwrap();
+        let base = PpoConfig {
+            num_envs: 8,
+            ..PpoConfig::default()
+        };
+        let c = base.overlay_toml_file(&p).unwrap();
+        assert_eq!((c.num_envs, c.learning_rate), (8, 0.01));
+        let d = c.differences(&base);
+        assert_eq!(
+            d,
+            vec![("learning_rate".into(), "0.01".into(), "0.0003".into())]
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 }

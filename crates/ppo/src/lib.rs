@@ -12,6 +12,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod gae;
 pub mod loss;
+pub mod memory;
 pub mod metrics;
 pub mod net;
 pub mod train;

@@ -108,15 +108,75 @@ pub struct RunMetrics {
     pub final_params_sha256: String,
     /// clock-dependent figures.
     pub timing: Timing,
+    /// set when the run was interrupted (Ctrl-C / SIGTERM): the iterations
+    /// it had done; `iterations` then stops there and the eval is of that
+    /// policy.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted_after: Option<usize>,
 }
 
 static TMP_COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
+/// The temp-file prefix of [`write_atomic`] for a target named `name`.
+fn tmp_prefix(name: &std::ffi::OsStr) -> String {
+    format!(".{}.tmp.", name.to_string_lossy())
+}
+
+/// Removes the temp files `.NAME.tmp.<pid>.<n>` that a killed write to the
+/// same target left in `dir`: those of processes that no longer run (where
+/// `/proc` tells; elsewhere nothing is removed). Returns how many were removed.
+pub fn remove_stale_temps(dir: &Path, name: &std::ffi::OsStr) -> usize {
+    let proc_fs = Path::new("/proc/self");
+    if !proc_fs.exists() {
+        return 0;
+    }
+    let prefix = tmp_prefix(name);
+    let own = std::process::id();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let mut parts = rest.split('.');
+        let (Some(pid), Some(n), None) = (parts.next(), parts.next(), parts.next()) else {
+            continue;
+        };
+        let (Ok(pid), true) = (pid.parse::<u32>(), n.parse::<u64>().is_ok()) else {
+            continue;
+        };
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if pid != own
+            && is_file
+            && !Path::new(&format!("/proc/{pid}")).exists()
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Writes `bytes` to `path` atomically: a temp file in the same directory
 /// (unique per process and call), flushed and synced, then renamed over the
 /// target. On failure the temp file is removed and the target is left as it
-/// was; a path without a file name is an error.
+/// was; a path without a file name is an error. Temp files that killed
+/// writes to the same target left behind are removed first.
+///
+/// A target that exists and is not a regular file (`/dev/null`,
+/// `/dev/stdout`, a FIFO, a terminal) is written in place instead: renaming
+/// over it would replace the device or pipe by a regular file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Ok(m) = std::fs::metadata(path) {
+        if !m.is_file() && !m.is_dir() {
+            let mut f = std::fs::OpenOptions::new().write(true).open(path)?;
+            f.write_all(bytes)?;
+            return f.flush();
+        }
+    }
     let name = path.file_name().ok_or_else(|| {
         std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
@@ -127,9 +187,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => std::path::PathBuf::from("."),
     };
+    remove_stale_temps(&dir, name);
     let tmp = dir.join(format!(
-        ".{}.tmp.{}.{}",
-        name.to_string_lossy(),
+        "{}{}.{}",
+        tmp_prefix(name),
         std::process::id(),
         TMP_COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
     ));
@@ -164,6 +225,56 @@ mod tests {
             .collect();
         assert_eq!(names.len(), 1, "{names:?}");
         assert!(write_atomic(&dir.join("no/such/dir/x"), b"x").is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_killed_writes_temp_file_is_removed_by_the_next_write() {
+        let dir = std::env::temp_dir().join(format!("horde-aw-stale-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("ck.safetensors");
+        // pid 4294967295 cannot run (Linux pids stop at 2^22); pid 1 runs.
+        let stale = dir.join(".ck.safetensors.tmp.4294967295.0");
+        let live = dir.join(".ck.safetensors.tmp.1.3");
+        let other = dir.join(".other.tmp.4294967295.0");
+        for f in [&stale, &live, &other] {
+            std::fs::write(f, b"partial").unwrap();
+        }
+        write_atomic(&p, b"new").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new");
+        assert!(!stale.exists(), "the stale temp file is left behind");
+        assert!(live.exists(), "a running process's temp file was removed");
+        assert!(other.exists(), "another target's temp file was removed");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn non_regular_targets_are_written_in_place() {
+        // A FIFO gets the bytes and stays a FIFO (a rename would have put a
+        // regular file in its place, as it did over /dev/null run as root;
+        // a FIFO tests that without risking /dev/null).
+        use std::os::unix::fs::FileTypeExt;
+        let dir = std::env::temp_dir().join(format!("horde-aw-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("pipe");
+        let ok = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .is_ok_and(|s| s.success());
+        if ok {
+            let reader = {
+                let fifo = fifo.clone();
+                std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+            };
+            write_atomic(&fifo, b"through the pipe").unwrap();
+            // Checked before joining: had the FIFO been replaced, the reader
+            // would wait on it for ever.
+            assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+            assert_eq!(reader.join().unwrap(), b"through the pipe");
+        } else {
+            eprintln!("mkfifo not available: FIFO case skipped");
+        }
         std::fs::remove_dir_all(&dir).ok();
     }
 }

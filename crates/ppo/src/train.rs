@@ -24,7 +24,7 @@ pub enum TrainError {
     #[error(transparent)]
     Env(#[from] horde_env::EnvError),
     /// A checkpoint could not be written or read.
-    #[error("checkpoint {path}: {message}")]
+    #[error("{path}: {message}")]
     Checkpoint {
         /// the file
         path: String,
@@ -34,6 +34,12 @@ pub enum TrainError {
     /// The network code reported a shape error (a bug, reported rather than panicking).
     #[error("network: {0}")]
     Nn(#[from] horde_nn::NnError),
+    /// The run cannot fit in this machine's memory (refused before allocating).
+    #[error(transparent)]
+    TooBig(Box<crate::memory::TooBig>),
+    /// A counter (iterations, env steps) would overflow.
+    #[error("{0} would overflow")]
+    Overflow(&'static str),
     /// The policy produced non-finite numbers (diverged training).
     #[error("training diverged at iteration {iteration}: {what} is not finite")]
     Diverged {
@@ -42,6 +48,12 @@ pub enum TrainError {
         /// the quantity
         what: &'static str,
     },
+}
+
+impl From<Box<crate::memory::TooBig>> for TrainError {
+    fn from(e: Box<crate::memory::TooBig>) -> Self {
+        TrainError::TooBig(e)
+    }
 }
 
 /// The random keys of a run, drawn exactly as the JAX/MJX reference
@@ -139,6 +151,12 @@ impl Trainer {
     /// Validates the config, builds the env and the networks, resets the envs.
     pub fn new(cfg: PpoConfig) -> Result<Trainer, TrainError> {
         cfg.validate()?;
+        // Sizes first (from a one-env probe of the task), so that a run that
+        // cannot fit is refused before anything large is allocated.
+        let probe = horde_env::make(&cfg.task, &env_config(&cfg, 1))?;
+        crate::memory::training_estimate(&cfg, probe.obs_dim(), probe.act_dim(), probe.nq())
+            .check()?;
+        drop(probe);
         let (keys, init_key, reset_key) = RunKeys::new(cfg.seed);
         let mut env = horde_env::make(&cfg.task, &env_config(&cfg, cfg.num_envs))?;
         env.reset(reset_key);
@@ -229,8 +247,14 @@ impl Trainer {
         self.gae();
         let stats = self.update()?;
         let t2 = Instant::now();
-        self.iteration += 1;
-        self.env_steps += self.cfg.batch_size() as u64;
+        self.iteration = self
+            .iteration
+            .checked_add(1)
+            .ok_or(TrainError::Overflow("the iteration counter"))?;
+        self.env_steps = self
+            .env_steps
+            .checked_add(self.cfg.batch_size() as u64)
+            .ok_or(TrainError::Overflow("the env-step counter"))?;
         let rec = IterationRecord {
             iteration: self.iteration,
             env_steps: self.env_steps,
@@ -447,6 +471,14 @@ impl Trainer {
             ..self.cfg.clone()
         };
         cfg.validate()?;
+        let part = crate::memory::eval_part(
+            &cfg,
+            cfg.eval_envs,
+            self.obs_dim,
+            self.act_dim,
+            self.env.nq(),
+        );
+        crate::memory::Estimate { parts: vec![part] }.check()?;
         evaluate_policy(&cfg, &self.net, &mut self.ws, self.keys.eval_key, on_frame)
     }
 }

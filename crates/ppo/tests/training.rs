@@ -115,11 +115,12 @@ fn learns_well_above_random() {
 /// the last bit of the arithmetic alone, and 33 of horde's 40 five-seed groups
 /// over seeds 0-199 clear 280. Broken learning (a wrong gradient, GAE or
 /// sampling) lands far below 280 on either check.
+///
+/// In the slow suite (`cargo test --release -- --ignored`): ten full runs,
+/// and a five-seed median is a draw (see above), so a correct build can miss
+/// the band.
 #[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "ten real training runs: run with --release"
-)]
+#[ignore = "slow suite (ten training runs, a statistical band): cargo test --release -- --ignored"]
 fn default_config_learns_in_the_reference_band_over_ten_seeds() {
     let mut evals: Vec<f64> = (0..10)
         .map(|seed| {
