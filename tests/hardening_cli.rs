@@ -200,6 +200,15 @@ fn outputs_onto_a_fifo_are_written_in_place_and_dash_is_stdout() {
     let v: serde_json::Value = serde_json::from_str(&ok(&o)).expect("stdout is the JSON");
     assert!(v["eval_return"].is_number());
     assert!(stderr(&o).contains("eval: mean return"), "{}", stderr(&o));
+    // /dev/stdout spelled out is the same.
+    let o = horde(
+        &small(&["--json", "/dev/stdout"])
+            .iter()
+            .map(|s| s.as_str())
+            .collect::<Vec<_>>(),
+    );
+    let v: serde_json::Value = serde_json::from_str(&ok(&o)).expect("stdout is the JSON");
+    assert!(v["eval_return"].is_number());
     // /dev/null is a fine output too.
     ok(&horde(
         &small(&["--quiet", "--json", "/dev/null"])

@@ -89,9 +89,9 @@ pub fn write_stdout(bytes: &[u8]) {
     let _ = out.write_all(bytes).and_then(|()| out.flush());
 }
 
-/// Whether `path` means stdout.
+/// Whether `path` means stdout (`-`, or `/dev/stdout` spelled out).
 pub fn is_stdout(path: &Path) -> bool {
-    path.as_os_str() == "-"
+    path.as_os_str() == "-" || path.as_os_str() == "/dev/stdout"
 }
 
 /// Writes an output file: `-` is stdout, an existing non-regular file
