@@ -95,7 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )
     })?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
         print_table(&args, &fixture, &report);
     }
@@ -103,7 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn print_table(args: &Args, f: &Fixture, r: &Report) {
-    println!(
+    outln!(
         "{} on {} ({}): {} cases x {} steps, one batch",
         args.fixture.display(),
         args.model.display(),
@@ -111,9 +111,9 @@ fn print_table(args: &Args, f: &Fixture, r: &Report) {
         r.cases,
         r.steps
     );
-    println!("scaled error = |error| / max(1, max |reference|), max over cases");
+    outln!("scaled error = |error| / max(1, max |reference|), max over cases");
     let i = &r.initial;
-    println!("initial state (forward at qpos0, qvel0, ctrl[0]):");
+    outln!("initial state (forward at qpos0, qvel0, ctrl[0]):");
     for (k, v) in [
         ("M", i.M),
         ("qfrc_bias", i.qfrc_bias),
@@ -125,17 +125,17 @@ fn print_table(args: &Args, f: &Fixture, r: &Report) {
         ("xquat", i.xquat),
         ("xipos", i.xipos),
     ] {
-        println!("  {k:<15} {v:.3e}");
+        outln!("  {k:<15} {v:.3e}");
     }
     let n100 = f.nsteps.min(100);
-    println!("trajectory      steps 1-{n100:<6} steps 1-{}", f.nsteps);
+    outln!("trajectory      steps 1-{n100:<6} steps 1-{}", f.nsteps);
     let (a, b) = (&r.max_scaled_error_100, &r.max_scaled_error);
     for (k, x, y) in [
         ("qpos", a.qpos, b.qpos),
         ("qvel", a.qvel, b.qvel),
         ("qacc", a.qacc, b.qacc),
     ] {
-        println!("  {k:<13} {x:<14.3e} {y:.3e}");
+        outln!("  {k:<13} {x:<14.3e} {y:.3e}");
     }
 }
 
@@ -166,7 +166,7 @@ fn run_v2(args: &Args, text: &str) -> anyhow::Result<()> {
         )
     })?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
         print_table_v2(args, &report, tol);
     }
@@ -205,7 +205,7 @@ pub fn failures_v2(r: &ReportV2, tol: [f64; 3], f32: bool) -> Vec<String> {
 }
 
 fn print_table_v2(args: &Args, r: &ReportV2, tol: [f64; 3]) {
-    println!(
+    outln!(
         "{} on {} ({}): format 2, {} cases x {} steps",
         args.fixture.display(),
         args.model.display(),
@@ -213,22 +213,22 @@ fn print_table_v2(args: &Args, r: &ReportV2, tol: [f64; 3]) {
         r.cases,
         r.steps
     );
-    println!("scaled error = |error| / max(1, max |reference|), max over cases and steps");
+    outln!("scaled error = |error| / max(1, max |reference|), max over cases and steps");
     let (o, t) = (&r.one_step, &r.trajectory.max_scaled_error_50);
-    println!("               one step   (tolerance)   free rollout, steps 1-50");
+    outln!("               one step   (tolerance)   free rollout, steps 1-50");
     for (k, a, tl, b) in [
         ("qpos", o.qpos, tol[0], t.qpos),
         ("qvel", o.qvel, tol[1], t.qvel),
         ("qacc", o.qacc, tol[2], t.qacc),
     ] {
-        println!("  {k:<11} {a:<10.3e} ({tl:<9.1e})   {b:.3e}");
+        outln!("  {k:<11} {a:<10.3e} ({tl:<9.1e})   {b:.3e}");
     }
     let s = &r.snapshots;
-    println!(
+    outln!(
         "snapshots: {} (nefc mismatch {}, ncon mismatch {}, row ids mismatch {}, state mismatch {})",
         s.count, s.nefc_mismatch, s.ncon_mismatch, s.efc_id_mismatch, s.efc_state_mismatch
     );
-    println!(
+    outln!(
         "  efc_force {:.3e}  qacc {:.3e}  qacc_smooth {:.3e}  efc_pos {:.3e}  efc_D {:.3e}  efc_R {:.3e}  efc_aref {:.3e}  qfrc_constraint {:.3e}",
         s.max_efc_force_error,
         s.max_qacc_error,
@@ -239,8 +239,9 @@ fn print_table_v2(args: &Args, r: &ReportV2, tol: [f64; 3]) {
         s.max_efc_aref_error,
         s.max_qfrc_constraint_error
     );
-    println!(
+    outln!(
         "solver iterations per step: mean {:.2}, max {}",
-        r.solver_iterations.mean, r.solver_iterations.max
+        r.solver_iterations.mean,
+        r.solver_iterations.max
     );
 }
