@@ -49,11 +49,11 @@ fn same(path: &str, got: &Value, want: &Value, scale: f64) {
             }
         }
         (Value::Object(g), Value::Object(w)) => {
-            let mut gk: Vec<&String> = g.keys().collect();
-            let mut wk: Vec<&String> = w.keys().collect();
-            gk.sort();
-            wk.sort();
-            assert_eq!(gk, wk, "{path}: keys");
+            // every key of the fixture; `model info` may add the format-2
+            // fields (a joint's limited/range/margin/solref/solimp/stiffness)
+            for k in w.keys() {
+                assert!(g.contains_key(k), "{path}: missing key {k}");
+            }
             for (k, wv) in w {
                 same(&format!("{path}.{k}"), &g[k], wv, 0.0);
             }
@@ -84,11 +84,27 @@ fn json_matches_every_fixture_static_section() {
         let got: Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
         let obj = got.as_object().unwrap();
 
-        // exactly the static keys plus the sizes and options
+        // exactly the static keys plus the sizes and options, and the
+        // format-2 fields, the ignored elements and what is simulated
         let mut want_keys: Vec<String> =
             fx["static"].as_object().unwrap().keys().cloned().collect();
-        for k in ["nq", "nv", "nu", "nbody", "timestep", "gravity"] {
-            want_keys.push(k.to_string());
+        for k in [
+            "nq",
+            "nv",
+            "nu",
+            "nbody",
+            "timestep",
+            "gravity",
+            "dof_frictionloss",
+            "qpos0",
+            "qpos_spring",
+            "option",
+            "ignored",
+            "simulated",
+        ] {
+            if !want_keys.iter().any(|w| w == k) {
+                want_keys.push(k.to_string());
+            }
         }
         want_keys.sort();
         let mut got_keys: Vec<String> = obj.keys().cloned().collect();
