@@ -155,6 +155,42 @@ fn dot<R: Real>(a: &[R], b: &[R], d0: usize, d1: usize) -> R {
     s
 }
 
+/// One row's force, state and cost at `jar = J qacc - aref`
+/// (mj_constraintUpdate's cases): friction loss rows are linear beyond
+/// `+-R frictionloss` and quadratic inside; limit rows are satisfied (no
+/// force) for `jar >= 0`, quadratic below.
+#[inline(always)]
+fn row_update<R: Real>(kind: RowKind, jar: R, d: R, r: R, f: R) -> (R, R, R) {
+    let z = R::default();
+    let half = R::splat(0.5);
+    let quad_force = -d * jar;
+    match kind {
+        RowKind::FrictionDof => {
+            let rf = r * f;
+            let neg = jar.le_mask(-rf);
+            let pos = !neg & jar.ge_mask(rf);
+            let lin_cost_neg = -half * r * f * f - f * jar;
+            let lin_cost_pos = -half * r * f * f + f * jar;
+            let qc = half * d * jar * jar;
+            let force = R::blend(neg, f, R::blend(pos, -f, quad_force));
+            let st = R::blend(
+                neg,
+                R::splat(state::LINEARNEG),
+                R::blend(pos, R::splat(state::LINEARPOS), R::splat(state::QUADRATIC)),
+            );
+            let cost = R::blend(neg, lin_cost_neg, R::blend(pos, lin_cost_pos, qc));
+            (force, st, cost)
+        }
+        _ => {
+            let sat = jar.ge_mask(z);
+            let force = R::blend(sat, z, quad_force);
+            let st = R::blend(sat, R::splat(state::SATISFIED), R::splat(state::QUADRATIC));
+            let cost = R::blend(sat, z, half * d * jar * jar);
+            (force, st, cost)
+        }
+    }
+}
+
 /// mj_constraintUpdate on the island's rows for the lanes in `mask`:
 /// states and forces from `Jaref`, `qfrc_constraint` on the island's dofs,
 /// and the cost (constraint + Gauss, as PrimalUpdateConstraint adds it).
@@ -172,35 +208,7 @@ fn update_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, 
         if pm == 0 {
             continue;
         }
-        let jar = sv.Jaref[r];
-        let d = e.D[r];
-        let quad_force = -d * jar;
-        let (force, st, cost) = match row.kind {
-            RowKind::FrictionDof => {
-                let f = row.frictionloss;
-                let rf = e.R[r] * f;
-                let neg = jar.le_mask(-rf);
-                let pos = !neg & jar.ge_mask(rf);
-                let lin_cost_neg = -half * e.R[r] * f * f - f * jar;
-                let lin_cost_pos = -half * e.R[r] * f * f + f * jar;
-                let qc = half * d * jar * jar;
-                let force = R::blend(neg, f, R::blend(pos, -f, quad_force));
-                let st = R::blend(
-                    neg,
-                    R::splat(state::LINEARNEG),
-                    R::blend(pos, R::splat(state::LINEARPOS), R::splat(state::QUADRATIC)),
-                );
-                let cost = R::blend(neg, lin_cost_neg, R::blend(pos, lin_cost_pos, qc));
-                (force, st, cost)
-            }
-            _ => {
-                let sat = jar.ge_mask(z);
-                let force = R::blend(sat, z, quad_force);
-                let st = R::blend(sat, R::splat(state::SATISFIED), R::splat(state::QUADRATIC));
-                let cost = R::blend(sat, z, half * d * jar * jar);
-                (force, st, cost)
-            }
-        };
+        let (force, st, cost) = row_update(row.kind, sv.Jaref[r], e.D[r], e.R[r], row.frictionloss);
         e.force[r] = R::blend(pm, force, e.force[r]);
         e.state[r] = R::blend(pm, st, e.state[r]);
         s += R::blend(pm, cost, z);
@@ -642,7 +650,6 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u
 #[inline(always)]
 fn constraint_cost<R: Real>(c: &Consts<R>, b: &Block<R>, jar: impl Fn(usize) -> R) -> R {
     let z = R::default();
-    let half = R::splat(0.5);
     let e = &b.efc;
     let mut s = z;
     for (r, row) in c.rows.iter().enumerate() {
@@ -650,22 +657,7 @@ fn constraint_cost<R: Real>(c: &Consts<R>, b: &Block<R>, jar: impl Fn(usize) -> 
         if pm == 0 {
             continue;
         }
-        let j = jar(r);
-        let d = e.D[r];
-        let cost = match row.kind {
-            RowKind::FrictionDof => {
-                let f = row.frictionloss;
-                let rf = e.R[r] * f;
-                let neg = j.le_mask(-rf);
-                let pos = !neg & j.ge_mask(rf);
-                R::blend(
-                    neg,
-                    -half * e.R[r] * f * f - f * j,
-                    R::blend(pos, -half * e.R[r] * f * f + f * j, half * d * j * j),
-                )
-            }
-            _ => R::blend(j.ge_mask(z), z, half * d * j * j),
-        };
+        let (_, _, cost) = row_update(row.kind, jar(r), e.D[r], e.R[r], row.frictionloss);
         s += R::blend(pm, cost, z);
     }
     s
@@ -783,23 +775,8 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                     continue;
                 }
                 let jar = row.jac * b.qacc_smooth[row.dof] - b.efc.aref[r];
-                let st = match row.kind {
-                    RowKind::FrictionDof => {
-                        let rf = b.efc.R[r] * row.frictionloss;
-                        let neg = jar.le_mask(-rf);
-                        let pos = !neg & jar.ge_mask(rf);
-                        R::blend(
-                            neg,
-                            R::splat(state::LINEARNEG),
-                            R::blend(pos, R::splat(state::LINEARPOS), R::splat(state::QUADRATIC)),
-                        )
-                    }
-                    _ => R::blend(
-                        jar.ge_mask(z),
-                        R::splat(state::SATISFIED),
-                        R::splat(state::QUADRATIC),
-                    ),
-                };
+                let (_, st, _) =
+                    row_update(row.kind, jar, b.efc.D[r], b.efc.R[r], row.frictionloss);
                 b.efc.state[r] = R::blend(pm, st, z);
             }
         }
