@@ -4,7 +4,7 @@
 use anyhow::Context;
 use horde_env::timing::process_cpu_seconds;
 use horde_physics::count::flops_per_step;
-use horde_physics::{simd, step_batch_with, Block, Data, F32x16, F64x8, Model, Real};
+use horde_physics::{simd, step_batch_with, Block, Data, F32x16, F64x8, Mask, Model, Real};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
@@ -221,7 +221,7 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
                 .efc
                 .present
                 .iter()
-                .map(|&p| (p & live).count_ones() as u64)
+                .map(|&p| (p.bits() & live).count_ones() as u64)
                 .sum();
             it_sum.fetch_add(sum, Ordering::Relaxed);
             it_max.fetch_max(mx, Ordering::Relaxed);

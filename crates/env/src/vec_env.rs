@@ -13,7 +13,7 @@
 use crate::episode::{env_key, episode_key, EpisodeState};
 use crate::{BatchEnv, EnvError, EnvSnapshot, Key, StepView, Task};
 use horde_physics::simd::{self, Kernel};
-use horde_physics::{Block, Data, Model, Real};
+use horde_physics::{Block, Data, Mask, Model, Real};
 use rayon::prelude::*;
 use std::marker::PhantomData;
 
@@ -507,11 +507,11 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
 /// 1e10 in magnitude, MuJoCo's `mju_isBad`).
 #[inline(always)]
 fn nonfinite_mask<R: Real>(b: &Block<R>, obs: &[R]) -> u64 {
-    let mut bad = b.diverged_mask();
+    let mut bad = <R::Mask as Mask>::NONE;
     for v in b.qpos.iter().chain(b.qvel.iter()).chain(obs.iter()) {
-        bad |= v.bad_mask();
+        bad |= v.bad();
     }
-    bad
+    b.diverged_mask() | bad.bits()
 }
 
 impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {

@@ -8,7 +8,7 @@ use crate::batch::{forward_batch, step_batch};
 use crate::conformance::ConformanceError;
 use crate::data::Data;
 use crate::model::{JointType, Model};
-use crate::real::Real;
+use crate::real::{Mask, Real};
 
 /// One fixture case (README "cases[]").
 #[allow(missing_docs)]
@@ -524,7 +524,7 @@ impl<R: Real> Data<R> {
             .rows
             .iter()
             .enumerate()
-            .filter(|(r, _)| (e.present[*r] >> l) & 1 != 0)
+            .filter(|(r, _)| (e.present[*r].bits() >> l) & 1 != 0)
             .map(|(r, row)| EfcRow {
                 efc_type: row.kind.efc_type(),
                 efc_id: row.id,

@@ -14,7 +14,7 @@
 
 use crate::consts::{Consts, RowKind, MINVAL};
 use crate::data::Block;
-use crate::real::Real;
+use crate::real::{Mask, Real};
 
 /// MuJoCo's `mjtConstraintState` codes, as stored in `Efc::state`.
 pub mod state {
@@ -34,7 +34,7 @@ pub mod state {
 #[allow(non_snake_case)]
 pub struct Efc<R: Real> {
     /// per row, the lanes in which the row is present
-    pub present: Vec<u64>,
+    pub present: Vec<R::Mask>,
     /// efc_pos: constraint violation (limit: distance to the bound,
     /// negative when beyond it; friction: 0)
     pub pos: Vec<R>,
@@ -56,7 +56,7 @@ pub struct Efc<R: Real> {
     /// without islands the solver's final states
     pub state: Vec<R>,
     /// per lane, the lanes with at least one present row
-    pub any: u64,
+    pub any: R::Mask,
 }
 
 impl<R: Real> Efc<R> {
@@ -65,7 +65,7 @@ impl<R: Real> Efc<R> {
         let n = c.rows.len();
         let z = R::default();
         Efc {
-            present: vec![0; n],
+            present: vec![R::Mask::NONE; n],
             pos: vec![z; n],
             vel: vec![z; n],
             imp: vec![z; n],
@@ -74,7 +74,7 @@ impl<R: Real> Efc<R> {
             aref: vec![z; n],
             force: vec![z; n],
             state: vec![z; n],
-            any: 0,
+            any: R::Mask::NONE,
         }
     }
 }
@@ -144,10 +144,10 @@ pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let one = R::splat(1.0);
     let minval = R::splat(MINVAL);
     let e = &mut b.efc;
-    e.any = 0;
+    e.any = R::Mask::NONE;
     for (r, row) in c.rows.iter().enumerate() {
         let (pos, present) = match row.kind {
-            RowKind::FrictionDof => (z, R::ALL),
+            RowKind::FrictionDof => (z, R::Mask::ALL),
             RowKind::LimitLower => {
                 let d = b.qpos[row.qposadr] - row.bound;
                 (d, d.lt_mask(row.margin))

@@ -70,6 +70,8 @@ impl MulAssign for Counted {
 
 impl Real for Counted {
     type Scalar = f64;
+    type Mask = bool;
+    const LS_ROUNDOFF: f64 = 0.0;
     const LANES: usize = 1;
     const NAME: &'static str = "counted-f64";
     fn splat(x: f64) -> Self {
@@ -123,20 +125,20 @@ impl Real for Counted {
     fn is_finite_lanes(self) -> [bool; 64] {
         self.0.is_finite_lanes()
     }
-    fn bad_mask(self) -> u64 {
-        self.0.bad_mask()
+    fn bad(self) -> bool {
+        self.0.bad()
     }
-    fn lt_mask(self, o: Self) -> u64 {
+    fn lt_mask(self, o: Self) -> bool {
         self.0.lt_mask(o.0)
     }
-    fn le_mask(self, o: Self) -> u64 {
+    fn le_mask(self, o: Self) -> bool {
         self.0.le_mask(o.0)
     }
-    fn eq_mask(self, o: Self) -> u64 {
+    fn eq_mask(self, o: Self) -> bool {
         self.0.eq_mask(o.0)
     }
-    fn blend(mask: u64, a: Self, b: Self) -> Self {
-        if mask & 1 != 0 {
+    fn blend(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
             a
         } else {
             b

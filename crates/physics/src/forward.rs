@@ -6,10 +6,10 @@ use crate::actuation::actuation;
 use crate::constraint::{make_constraint, reference_constraint};
 use crate::consts::Consts;
 use crate::data::Block;
-use crate::integrate::{euler, rk4};
+use crate::integrate::{euler, rk4_finish, rk4_prepare_stage, rk4_save_stage};
 use crate::model::{Integrator, Model};
 use crate::passive::passive;
-use crate::real::Real;
+use crate::real::{Mask, Real};
 use crate::smooth::*;
 use crate::solver::fwd_constraint;
 
@@ -98,8 +98,9 @@ fn fold_bad<R: Real>(acc: R, xs: &[R]) -> R {
 /// [`fold_bad`]) marks bad (NaN, or above 1e10 like `mju_isBad`).
 #[inline(always)]
 fn flag_bad<R: Real>(diverged: &mut [bool], acc: R) {
-    let m = acc.bad_mask();
-    if m != 0 {
+    let bad = acc.bad();
+    if bad.any() {
+        let m = bad.bits();
         for (l, d) in diverged.iter_mut().enumerate() {
             *d |= (m >> l) & 1 != 0;
         }
@@ -109,20 +110,37 @@ fn flag_bad<R: Real>(diverged: &mut [bool], acc: R) {
 /// (qpos, qvel, ctrl) => (qpos, qvel, time, derived quantities of the pre-step state)
 ///
 /// mj_step with these model constants: check qpos/qvel, forward, check
-/// qacc, then the model's integrator (Euler or RK4). A world whose qpos,
-/// qvel or qacc is NaN or beyond 1e10 gets its `diverged` flag set (MuJoCo
-/// warns and, unlike here, resets it); its lane keeps being simulated and
-/// never affects other lanes (the solver's lanes are masked apart too).
+/// qacc, then the model's integrator: Euler, or RK4 (mj_RungeKutta: three
+/// more forward passes from the tableau's intermediate states, see
+/// [`rk4_prepare_stage`]). A world whose qpos, qvel or qacc is NaN or
+/// beyond 1e10 gets its `diverged` flag set (MuJoCo warns and, unlike
+/// here, resets it); its lane keeps being simulated and never affects other
+/// lanes (the solver's lanes are masked apart too). The forward pass
+/// appears once in the loop below, so that it is compiled (inlined) once.
 #[inline(always)]
 pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let rk4 = c.integrator == Integrator::Rk4;
+    let nstage = if rk4 { 4 } else { 1 };
     let acc = fold_bad(R::default(), &b.qpos);
-    let acc = fold_bad(acc, &b.qvel);
-    forward_consts(c, b);
-    let acc = fold_bad(acc, &b.qacc);
-    flag_bad(&mut b.diverged, acc);
-    match c.integrator {
-        Integrator::Euler => euler(c, b),
-        Integrator::Rk4 => rk4(c, b, forward_stages),
+    let mut acc = fold_bad(acc, &b.qvel);
+    b.solver.niter.iter_mut().for_each(|n| *n = 0);
+    for i in 0..nstage {
+        if i > 0 {
+            rk4_prepare_stage(c, b, i);
+        }
+        forward_stages(c, b);
+        if i == 0 {
+            acc = fold_bad(acc, &b.qacc);
+            flag_bad(&mut b.diverged, acc);
+        }
+        if rk4 {
+            rk4_save_stage(c, b, i);
+        }
+    }
+    if rk4 {
+        rk4_finish(c, b);
+    } else {
+        euler(c, b);
     }
 }
 

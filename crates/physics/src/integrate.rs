@@ -140,55 +140,71 @@ pub fn euler<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 const RK4_A: [f64; 9] = [0.5, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0];
 const RK4_B: [f64; 4] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
 
-/// (qpos, qvel, ctrl; forward done) => (qpos, qvel, time, qacc, qacc_warmstart)
+/// (qpos, qvel, qacc, time of stage `i`) => (RK4's stage storage)
 ///
-/// mj_RungeKutta (N = 4): stage 0 is the forward pass already done; stages
-/// 1-3 set `qpos = qpos0 (+) h dX_q`, `qvel = qvel0 + h dX_v` from the
-/// tableau's weighted sums of the stages' velocities and accelerations and
-/// run `forward` again; then `qvel' = qvel0 + h dX_v`, `qpos' = qpos0 (+)
-/// h dX_q` with `RK4_B`'s weights. Afterwards `qacc` is the weighted
-/// acceleration `dX_v = (qvel' - qvel) / h` (what MuJoCo 4.0.1 reports) and
-/// `qacc_warmstart` the last stage's solver result. Derived quantities are
-/// those of the last stage.
+/// mj_RungeKutta's bookkeeping after the forward pass of stage `i`: keeps
+/// the stage's velocity and acceleration (stage 0 also keeps the initial
+/// `qpos` and time). The stage loop itself is [`crate::forward::step_consts`]'s
+/// (MuJoCo's `mj_RungeKutta` lives in `engine_forward.c` too).
 #[inline(always)]
-pub fn rk4<R: Real>(c: &Consts<R>, b: &mut Block<R>, forward: impl Fn(&Consts<R>, &mut Block<R>)) {
+pub fn rk4_save_stage<R: Real>(c: &Consts<R>, b: &mut Block<R>, i: usize) {
+    let (nq, nv) = (c.nq, c.nv);
+    if i == 0 {
+        b.rk4.time0.copy_from_slice(&b.time);
+        b.rk4.qpos0[..nq].copy_from_slice(&b.qpos[..nq]);
+    }
+    b.rk4.qvel[i * nv..(i + 1) * nv].copy_from_slice(&b.qvel);
+    b.rk4.qacc[i * nv..(i + 1) * nv].copy_from_slice(&b.qacc);
+}
+
+/// (RK4's stage storage) => (qpos, qvel, time of stage `i`, i in 1..4)
+///
+/// mj_RungeKutta before stage `i`'s forward pass: `dX = sum_j A(i-1, j)
+/// (qvel_j, qacc_j)` from the tableau, `qpos = qpos0 (+) h dX_q`, `qvel =
+/// qvel0 + h dX_v`, `time = time0 + h sum_j A(i-1, j)`.
+#[inline(always)]
+pub fn rk4_prepare_stage<R: Real>(c: &Consts<R>, b: &mut Block<R>, i: usize) {
     let (nq, nv) = (c.nq, c.nv);
     let h = c.timestep;
     let z = R::default();
-    b.rk4.time0.copy_from_slice(&b.time);
-    b.rk4.qpos0[..nq].copy_from_slice(&b.qpos[..nq]);
-    b.rk4.qvel[..nv].copy_from_slice(&b.qvel);
-    b.rk4.qacc[..nv].copy_from_slice(&b.qacc);
-    for i in 1..4 {
-        // dX = sum_j A(i-1, j) (qvel_j, qacc_j)
-        for k in 0..2 * nv {
-            b.rk4.dx[k] = z;
-        }
-        let mut csum = 0.0;
-        for j in 0..i {
-            let a = RK4_A[(i - 1) * 3 + j];
-            csum += a;
-            let a = R::splat(a);
-            for k in 0..nv {
-                b.rk4.dx[k] += b.rk4.qvel[j * nv + k] * a;
-                b.rk4.dx[nv + k] += b.rk4.qacc[j * nv + k] * a;
-            }
-        }
-        b.qpos[..nq].copy_from_slice(&b.rk4.qpos0[..nq]);
-        {
-            let (qpos, dx) = (&mut b.qpos, &b.rk4.dx);
-            integrate_pos(c, qpos, &dx[..nv], h);
-        }
-        for k in 0..nv {
-            b.qvel[k] = b.rk4.qvel[k] + b.rk4.dx[nv + k] * h;
-        }
-        for (t, &t0) in b.time.iter_mut().zip(&b.rk4.time0) {
-            *t = t0 + csum * c.timestep_f64;
-        }
-        forward(c, b);
-        b.rk4.qvel[i * nv..(i + 1) * nv].copy_from_slice(&b.qvel);
-        b.rk4.qacc[i * nv..(i + 1) * nv].copy_from_slice(&b.qacc);
+    for k in 0..2 * nv {
+        b.rk4.dx[k] = z;
     }
+    let mut csum = 0.0;
+    for j in 0..i {
+        let a = RK4_A[(i - 1) * 3 + j];
+        csum += a;
+        let a = R::splat(a);
+        for k in 0..nv {
+            b.rk4.dx[k] += b.rk4.qvel[j * nv + k] * a;
+            b.rk4.dx[nv + k] += b.rk4.qacc[j * nv + k] * a;
+        }
+    }
+    b.qpos[..nq].copy_from_slice(&b.rk4.qpos0[..nq]);
+    {
+        let (qpos, dx) = (&mut b.qpos, &b.rk4.dx);
+        integrate_pos(c, qpos, &dx[..nv], h);
+    }
+    for k in 0..nv {
+        b.qvel[k] = b.rk4.qvel[k] + b.rk4.dx[nv + k] * h;
+    }
+    for (t, &t0) in b.time.iter_mut().zip(&b.rk4.time0) {
+        *t = t0 + csum * c.timestep_f64;
+    }
+}
+
+/// (RK4's four stages) => (qpos, qvel, time, qacc, qacc_warmstart)
+///
+/// mj_RungeKutta's end (N = 4): `qvel' = qvel0 + h dX_v`, `qpos' = qpos0
+/// (+) h dX_q` with `RK4_B`'s weights (mj_advance from the initial state).
+/// Afterwards `qacc` is the weighted acceleration `dX_v = (qvel' - qvel) /
+/// h` (what MuJoCo 4.0.1 reports) and `qacc_warmstart` the last stage's
+/// solver result. Derived quantities are those of the last stage.
+#[inline(always)]
+pub fn rk4_finish<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let (nq, nv) = (c.nq, c.nv);
+    let h = c.timestep;
+    let z = R::default();
     for k in 0..2 * nv {
         b.rk4.dx[k] = z;
     }
@@ -201,7 +217,6 @@ pub fn rk4<R: Real>(c: &Consts<R>, b: &mut Block<R>, forward: impl Fn(&Consts<R>
     }
     // the last stage's solver result warm-starts the next step
     b.qacc_warmstart.copy_from_slice(&b.qacc);
-    // mj_advance from the initial state
     b.qpos[..nq].copy_from_slice(&b.rk4.qpos0[..nq]);
     for k in 0..nv {
         b.qvel[k] = b.rk4.qvel[k] + b.rk4.dx[nv + k] * h;

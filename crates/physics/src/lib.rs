@@ -34,8 +34,11 @@
 //!   model by `Data::new`); `m` is only size-checked in debug builds. The
 //!   stage functions and [`forward::step_consts`] take `&Consts<R>` directly.
 //! - `Real::is_finite_lanes` returns `[bool; 64]` (entries from `LANES` on
-//!   are `true`; 64 lanes at most); `Real::bad_mask` gives MuJoCo's "bad" test (NaN or |x| >
-//!   1e10) as a bit mask.
+//!   are `true`; 64 lanes at most). Comparisons return a lane mask
+//!   ([`Mask`]: `bool` for the scalars, [`M32x16`] / [`M64x8`] with one
+//!   all-ones or all-zeros integer per lane for the SIMD types), which
+//!   [`Real::blend`] selects with; `Real::bad` is MuJoCo's "bad" test (NaN or
+//!   |x| > 1e10), `Real::bad_mask` the same as a bit mask.
 //! - `step_batch(m, d, nsteps)` leaves `ctrl` as it is;
 //!   [`batch::step_batch_with`] takes a control callback. Both return a
 //!   [`StepReport`] (worlds that diverged).
@@ -58,7 +61,15 @@
 //! joint offsets, identity body/inertia quaternions and zero `qpos0` skip
 //! their arithmetic; dampers and springs with coefficient 0 are skipped.
 //! Divergence is checked with a few lane-wise operations per value and one
-//! mask per step. `step_batch` runs each block through all its steps before
+//! mask per step. Lane masks are vectors of the lane width, not packed
+//! bits: with a `u64` bit mask per comparison LLVM assembled and took apart
+//! the bits lane by lane, two thirds of the solver's time on `limits_arm`
+//! (perf, f32 lanes); as vectors a comparison, a blend or a mask `and` is
+//! one instruction. RK4's four forward passes run through one loop in
+//! [`forward::step_consts`], so the forward pass is compiled once per
+//! instruction set (a forward pass handed to the integrator as a function
+//! value was compiled without the caller's instruction set: 60% of
+//! `inverted_double_pendulum`'s time). `step_batch` runs each block through all its steps before
 //! the next (the block, about 18 KB for the cartpole in `F32x16`, stays in
 //! L1). No allocation inside the loop.
 //!
@@ -101,4 +112,4 @@ pub use forward::{forward, step};
 pub use model::{
     disable, Cone, GeomType, Integrator, JointType, Model, Opt, Solver, SOLIMP, SOLREF,
 };
-pub use real::{F32x16, F64x8, Real};
+pub use real::{F32x16, F64x8, M32x16, M64x8, Mask, Real};

@@ -10,7 +10,156 @@
 //! `F32x16` gives bit for bit what `f32` gives for the same inputs, `F64x8`
 //! what `f64` gives, on every x86-64 instruction set.
 
-use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use core::ops::{
+    Add, AddAssign, BitAnd, BitAndAssign, BitOr, BitOrAssign, Div, Mul, MulAssign, Neg, Not, Sub,
+    SubAssign,
+};
+
+/// A lane-wise boolean of a [`Real`]: `bool` for the scalar types, a
+/// vector of all-ones / all-zeros lanes of the lane width for the SIMD
+/// types (so that comparisons, blends and mask logic stay vector
+/// instructions; a packed `u64` bit mask made LLVM assemble and take apart
+/// the bits lane by lane, measured at two thirds of the solver's time).
+pub trait Mask:
+    Copy
+    + Send
+    + Sync
+    + core::fmt::Debug
+    + 'static
+    + BitAnd<Output = Self>
+    + BitOr<Output = Self>
+    + Not<Output = Self>
+    + BitAndAssign
+    + BitOrAssign
+{
+    /// No lane set.
+    const NONE: Self;
+    /// Every lane set.
+    const ALL: Self;
+    /// Whether any lane is set.
+    fn any(self) -> bool;
+    /// Bit `i` = lane `i` (for reports and per-lane bookkeeping; not for
+    /// inner loops).
+    fn bits(self) -> u64;
+    /// Lane `i` set where bit `i` of `bits` is.
+    fn from_bits(bits: u64) -> Self;
+    /// Whether no lane is set.
+    #[inline(always)]
+    fn none(self) -> bool {
+        !self.any()
+    }
+}
+
+impl Mask for bool {
+    const NONE: Self = false;
+    const ALL: Self = true;
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn bits(self) -> u64 {
+        self as u64
+    }
+    #[inline(always)]
+    fn from_bits(bits: u64) -> Self {
+        bits & 1 != 0
+    }
+}
+
+macro_rules! lane_mask {
+    ($name:ident, $i:ty, $n:expr, $doc:expr) => {
+        #[doc = $doc]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        #[repr(C, align(64))]
+        pub struct $name(pub [$i; $n]);
+
+        impl $name {
+            #[inline(always)]
+            fn map2(self, o: Self, f: impl Fn($i, $i) -> $i) -> Self {
+                let mut r = [0; $n];
+                for i in 0..$n {
+                    r[i] = f(self.0[i], o.0[i]);
+                }
+                $name(r)
+            }
+        }
+        impl BitAnd for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn bitand(self, o: Self) -> Self {
+                self.map2(o, |a, b| a & b)
+            }
+        }
+        impl BitOr for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn bitor(self, o: Self) -> Self {
+                self.map2(o, |a, b| a | b)
+            }
+        }
+        impl Not for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn not(self) -> Self {
+                self.map2(self, |a, _| !a)
+            }
+        }
+        impl BitAndAssign for $name {
+            #[inline(always)]
+            fn bitand_assign(&mut self, o: Self) {
+                *self = *self & o;
+            }
+        }
+        impl BitOrAssign for $name {
+            #[inline(always)]
+            fn bitor_assign(&mut self, o: Self) {
+                *self = *self | o;
+            }
+        }
+        impl Mask for $name {
+            const NONE: Self = $name([0; $n]);
+            const ALL: Self = $name([-1; $n]);
+            #[inline(always)]
+            fn any(self) -> bool {
+                let mut o = 0;
+                for i in 0..$n {
+                    o |= self.0[i];
+                }
+                o != 0
+            }
+            #[inline(always)]
+            fn bits(self) -> u64 {
+                let mut m = 0u64;
+                for i in 0..$n {
+                    m |= ((self.0[i] != 0) as u64) << i;
+                }
+                m
+            }
+            #[inline(always)]
+            fn from_bits(bits: u64) -> Self {
+                let mut r = [0; $n];
+                for (i, x) in r.iter_mut().enumerate() {
+                    *x = -(((bits >> i) & 1) as $i);
+                }
+                $name(r)
+            }
+        }
+    };
+}
+
+lane_mask!(
+    M32x16,
+    i32,
+    16,
+    "The lane mask of [`F32x16`]: 0 or -1 (all bits) per lane."
+);
+lane_mask!(
+    M64x8,
+    i64,
+    8,
+    "The lane mask of [`F64x8`]: 0 or -1 (all bits) per lane."
+);
 
 /// MuJoCo's `mjMAXVAL`: a state entry beyond this magnitude counts as diverged
 /// (as in `mj_checkPos` / `mj_checkVel` / `mj_checkAcc`).
@@ -36,10 +185,21 @@ pub trait Real:
 {
     /// The element type of one lane: `f32` or `f64`.
     type Scalar: Copy + Into<f64> + core::fmt::Debug + PartialOrd + Send + Sync + 'static;
+    /// The lane-wise boolean.
+    type Mask: Mask;
     /// Number of worlds held (1 for `f32`/`f64`).
     const LANES: usize;
     /// Human-readable name (`"f64"`, `"f32x16"`, ...).
     const NAME: &'static str;
+    /// The Newton solver's line-search tolerance is at least `LS_ROUNDOFF`
+    /// times the sum of the magnitudes of the derivative's addends (the
+    /// larger of that sum at the search's first two points: the scale of
+    /// the derivative's round-off). 0 for `f64` lanes (MuJoCo's rule
+    /// exactly); `8 eps` for `f32` lanes, where MuJoCo's tolerance can lie
+    /// below that round-off (large accelerations against joint limits and
+    /// friction loss) and the search would otherwise spend all
+    /// `ls_iterations` evaluations on noise.
+    const LS_ROUNDOFF: f64;
     /// All lanes equal to `x` (rounded to the lane precision).
     fn splat(x: f64) -> Self;
     /// The value of lane `i` (`i < LANES`).
@@ -68,39 +228,40 @@ pub trait Real:
     /// `[i]` is whether lane `i` is finite, for `i < LANES`; the entries
     /// from `LANES` on are `true` (64 = the widest lane type).
     fn is_finite_lanes(self) -> [bool; 64];
-    /// Bit `i` set where lane `i` is "bad" as MuJoCo's `mju_isBad` defines
-    /// it: NaN or magnitude above [`MAXVAL`] (infinities included).
-    fn bad_mask(self) -> u64;
-    /// Bit `i` set where lane `i` of `self < o`.
-    fn lt_mask(self, o: Self) -> u64;
-    /// Bit `i` set where lane `i` of `self <= o`.
-    fn le_mask(self, o: Self) -> u64;
-    /// Bit `i` set where lane `i` of `self == o`.
-    fn eq_mask(self, o: Self) -> u64;
-    /// Lane `i` = `a` where bit `i` of `mask` is set, else `b`.
-    fn blend(mask: u64, a: Self, b: Self) -> Self;
-    /// The mask with every lane's bit set.
-    const ALL: u64 = if Self::LANES >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << Self::LANES) - 1
-    };
-    /// Bit `i` set where lane `i` of `self > o`.
+    /// The lanes that are "bad" as MuJoCo's `mju_isBad` defines it: NaN
+    /// or magnitude above [`MAXVAL`] (infinities included).
+    fn bad(self) -> Self::Mask;
+    /// [`Real::bad`] as a bit mask (bit `i` = lane `i`).
     #[inline(always)]
-    fn gt_mask(self, o: Self) -> u64 {
+    fn bad_mask(self) -> u64 {
+        self.bad().bits()
+    }
+    /// Lanes where `self < o`.
+    fn lt_mask(self, o: Self) -> Self::Mask;
+    /// Lanes where `self <= o`.
+    fn le_mask(self, o: Self) -> Self::Mask;
+    /// Lanes where `self == o`.
+    fn eq_mask(self, o: Self) -> Self::Mask;
+    /// Lane `i` = `a` where lane `i` of `mask` is set, else `b`.
+    fn blend(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// Lanes where `self > o`.
+    #[inline(always)]
+    fn gt_mask(self, o: Self) -> Self::Mask {
         o.lt_mask(self)
     }
-    /// Bit `i` set where lane `i` of `self >= o`.
+    /// Lanes where `self >= o`.
     #[inline(always)]
-    fn ge_mask(self, o: Self) -> u64 {
+    fn ge_mask(self, o: Self) -> Self::Mask {
         o.le_mask(self)
     }
 }
 
 macro_rules! scalar_real {
-    ($t:ty, $name:expr, $sc:ident) => {
+    ($t:ty, $name:expr, $sc:ident, $ls:expr) => {
         impl Real for $t {
             type Scalar = $t;
+            type Mask = bool;
+            const LS_ROUNDOFF: f64 = $ls;
             const LANES: usize = 1;
             const NAME: &'static str = $name;
             #[inline(always)]
@@ -174,24 +335,24 @@ macro_rules! scalar_real {
                 r
             }
             #[inline(always)]
-            fn bad_mask(self) -> u64 {
-                (<$t>::abs(self) > MAXVAL as $t || self.is_nan()) as u64
+            fn bad(self) -> bool {
+                <$t>::abs(self) > MAXVAL as $t || self.is_nan()
             }
             #[inline(always)]
-            fn lt_mask(self, o: Self) -> u64 {
-                (self < o) as u64
+            fn lt_mask(self, o: Self) -> bool {
+                self < o
             }
             #[inline(always)]
-            fn le_mask(self, o: Self) -> u64 {
-                (self <= o) as u64
+            fn le_mask(self, o: Self) -> bool {
+                self <= o
             }
             #[inline(always)]
-            fn eq_mask(self, o: Self) -> u64 {
-                (self == o) as u64
+            fn eq_mask(self, o: Self) -> bool {
+                self == o
             }
             #[inline(always)]
-            fn blend(mask: u64, a: Self, b: Self) -> Self {
-                if mask & 1 != 0 {
+            fn blend(mask: bool, a: Self, b: Self) -> Self {
+                if mask {
                     a
                 } else {
                     b
@@ -201,11 +362,11 @@ macro_rules! scalar_real {
     };
 }
 
-scalar_real!(f64, "f64", sin_cos_f64);
-scalar_real!(f32, "f32", sin_cos_f32);
+scalar_real!(f64, "f64", sin_cos_f64, 0.0);
+scalar_real!(f32, "f32", sin_cos_f32, 8.0 * f32::EPSILON as f64);
 
 macro_rules! lane_type {
-    ($name:ident, $t:ty, $n:expr, $label:expr, $sc:ident, $doc:expr) => {
+    ($name:ident, $t:ty, $n:expr, $m:ident, $i:ty, $u:ty, $label:expr, $sc:ident, $ls:expr, $doc:expr) => {
         #[doc = $doc]
         #[derive(Clone, Copy, Debug, PartialEq)]
         #[repr(C, align(64))]
@@ -293,6 +454,8 @@ macro_rules! lane_type {
 
         impl Real for $name {
             type Scalar = $t;
+            type Mask = $m;
+            const LS_ROUNDOFF: f64 = $ls;
             const LANES: usize = $n;
             const NAME: &'static str = $label;
             #[inline(always)]
@@ -365,47 +528,46 @@ macro_rules! lane_type {
             }
             #[inline(always)]
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            fn bad_mask(self) -> u64 {
+            fn bad(self) -> $m {
                 // one "not less-or-equal" compare per lane: true for NaN too
-                let mut bad = [false; $n];
+                let mut m = [0; $n];
                 for i in 0..$n {
-                    bad[i] = !(self.0[i].abs() <= MAXVAL as $t);
+                    m[i] = -((!(self.0[i].abs() <= MAXVAL as $t)) as $i);
                 }
-                let mut m = 0u64;
-                for (i, &b) in bad.iter().enumerate() {
-                    m |= (b as u64) << i;
-                }
-                m
+                $m(m)
             }
             #[inline(always)]
-            fn lt_mask(self, o: Self) -> u64 {
-                let mut m = 0u64;
+            fn lt_mask(self, o: Self) -> $m {
+                let mut m = [0; $n];
                 for i in 0..$n {
-                    m |= ((self.0[i] < o.0[i]) as u64) << i;
+                    m[i] = -((self.0[i] < o.0[i]) as $i);
                 }
-                m
+                $m(m)
             }
             #[inline(always)]
-            fn le_mask(self, o: Self) -> u64 {
-                let mut m = 0u64;
+            fn le_mask(self, o: Self) -> $m {
+                let mut m = [0; $n];
                 for i in 0..$n {
-                    m |= ((self.0[i] <= o.0[i]) as u64) << i;
+                    m[i] = -((self.0[i] <= o.0[i]) as $i);
                 }
-                m
+                $m(m)
             }
             #[inline(always)]
-            fn eq_mask(self, o: Self) -> u64 {
-                let mut m = 0u64;
+            fn eq_mask(self, o: Self) -> $m {
+                let mut m = [0; $n];
                 for i in 0..$n {
-                    m |= ((self.0[i] == o.0[i]) as u64) << i;
+                    m[i] = -((self.0[i] == o.0[i]) as $i);
                 }
-                m
+                $m(m)
             }
             #[inline(always)]
-            fn blend(mask: u64, a: Self, b: Self) -> Self {
+            fn blend(mask: $m, a: Self, b: Self) -> Self {
+                // bitwise select: (a & m) | (b & !m), one instruction
                 let mut r = [0.0; $n];
                 for i in 0..$n {
-                    r[i] = if (mask >> i) & 1 != 0 { a.0[i] } else { b.0[i] };
+                    let (x, y) = (a.0[i].to_bits(), b.0[i].to_bits());
+                    let m = mask.0[i] as $u;
+                    r[i] = <$t>::from_bits((x & m) | (y & !m));
                 }
                 $name(r)
             }
@@ -417,16 +579,24 @@ lane_type!(
     F32x16,
     f32,
     16,
+    M32x16,
+    i32,
+    u32,
     "f32x16",
     sin_cos_f32,
+    <f32 as Real>::LS_ROUNDOFF,
     "16 `f32` worlds in one value (`[f32; 16]`, 64-byte aligned: one AVX-512 register)."
 );
 lane_type!(
     F64x8,
     f64,
     8,
+    M64x8,
+    i64,
+    u64,
     "f64x8",
     sin_cos_f64,
+    <f64 as Real>::LS_ROUNDOFF,
     "8 `f64` worlds in one value (`[f64; 8]`, 64-byte aligned: one AVX-512 register)."
 );
 
@@ -598,5 +768,86 @@ mod tests {
         assert_eq!(Real::min(f64::NAN, 1.0), 1.0);
         assert_eq!(Real::max(2.0f64, 1.0), 2.0);
         assert_eq!(3.0f64.select_lt(1.0, 5.0, 6.0), 6.0);
+    }
+
+    /// Lane masks: every comparison, blend and mask operation of the lane
+    /// types agrees lane by lane with the scalar type's (NaN, signed zeros
+    /// and infinities included), and `bits`/`from_bits` round-trip.
+    #[test]
+    fn lane_masks_match_scalars() {
+        let vals = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            2.5e-8,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            3.0,
+            -3.0,
+            1e300,
+            7.0,
+            -0.25,
+            0.25,
+            1.0,
+        ];
+        let a32 = F32x16::from_f64_lanes(|i| vals[i]);
+        let b32 = F32x16::from_f64_lanes(|i| vals[(i * 7 + 3) % 16]);
+        let a64 = F64x8::from_f64_lanes(|i| vals[i]);
+        let b64 = F64x8::from_f64_lanes(|i| vals[(i * 7 + 3) % 16]);
+        let pairs32 = [
+            (a32.lt_mask(b32), 0),
+            (a32.le_mask(b32), 1),
+            (a32.eq_mask(b32), 2),
+            (a32.gt_mask(b32), 3),
+            (a32.ge_mask(b32), 4),
+            (a32.bad(), 5),
+        ];
+        for (m, k) in pairs32 {
+            let bits = m.bits();
+            assert_eq!(M32x16::from_bits(bits), m);
+            for i in 0..16 {
+                let (x, y) = (a32.0[i], b32.0[i]);
+                let want = match k {
+                    0 => x.lt_mask(y),
+                    1 => x.le_mask(y),
+                    2 => x.eq_mask(y),
+                    3 => x.gt_mask(y),
+                    4 => x.ge_mask(y),
+                    _ => x.bad(),
+                };
+                assert_eq!((bits >> i) & 1 != 0, want, "f32 op {k} lane {i}");
+                assert!(m.0[i] == 0 || m.0[i] == -1);
+                let bl = F32x16::blend(m, a32, b32).0[i];
+                assert_eq!(bl.to_bits(), f32::blend(want, x, y).to_bits());
+            }
+        }
+        for (m, k) in [(a64.lt_mask(b64), 0), (a64.eq_mask(b64), 2), (a64.bad(), 5)] {
+            let bits = m.bits();
+            assert_eq!(M64x8::from_bits(bits), m);
+            for i in 0..8 {
+                let (x, y) = (a64.0[i], b64.0[i]);
+                let want = match k {
+                    0 => x.lt_mask(y),
+                    2 => x.eq_mask(y),
+                    _ => x.bad(),
+                };
+                assert_eq!((bits >> i) & 1 != 0, want, "f64 op {k} lane {i}");
+                let bl = F64x8::blend(m, a64, b64).0[i];
+                assert_eq!(bl.to_bits(), f64::blend(want, x, y).to_bits());
+            }
+        }
+        let (p, q) = (
+            M32x16::from_bits(0b1010_1100),
+            M32x16::from_bits(0b0110_0101),
+        );
+        assert_eq!((p & q).bits(), 0b0010_0100);
+        assert_eq!((p | q).bits(), 0b1110_1101);
+        assert_eq!((!p).bits(), 0xffff & !0b1010_1100);
+        assert!(p.any() && !M32x16::NONE.any() && M32x16::NONE.none());
+        assert_eq!(M32x16::ALL.bits(), 0xffff);
+        assert_eq!(M64x8::ALL.bits(), 0xff);
     }
 }

@@ -25,12 +25,17 @@
 //! The Hessian `M + J' D J` is refactorised after each step instead of
 //! MuJoCo's rank-one Cholesky updates, and factorised as `L'DL` in the
 //! sparsity of `qM` (joint-space rows add nothing outside it) instead of
-//! as a dense Cholesky: the same matrix, different round-off.
+//! as a dense Cholesky: the same matrix, different round-off. In `f32`
+//! lanes only, the line search also stops where the derivative is below
+//! its own round-off (see [`Real::LS_ROUNDOFF`]): measured on `limits_arm`
+//! with random controls, 7% of the `f32` lanes' line searches spent all 50
+//! of `ls_iterations` on noise before this (none in `f64`), and a block
+//! runs as long as its slowest lane.
 
 use crate::constraint::state;
 use crate::consts::{Consts, RowKind, MINVAL};
 use crate::data::Block;
-use crate::real::Real;
+use crate::real::{Mask, Real};
 use crate::simd::{dispatch, Kernel};
 use crate::smooth::{factor_i_range, mul_m_range, solve_ld_range};
 
@@ -59,7 +64,7 @@ pub struct SolverScratch<R: Real> {
     /// 1 / diag of the Hessian factor (nv)
     pub Hdiaginv: Vec<R>,
     /// per constraint tree, the lanes in which it has rows (an island)
-    pub island: Vec<u64>,
+    pub island: Vec<R::Mask>,
     /// solver iterations of the last step or forward pass, per lane
     /// (summed over islands and RK4 stages)
     pub niter: Vec<u32>,
@@ -83,7 +88,7 @@ impl<R: Real> SolverScratch<R> {
             H: vec![z; nm],
             Hdiaginv: vec![z; if nr > 0 { nv } else { 0 }],
             niter: vec![0; R::LANES],
-            island: vec![0; c.trees.len()],
+            island: vec![R::Mask::NONE; c.trees.len()],
         }
     }
 }
@@ -99,7 +104,7 @@ struct Pnt<R: Real> {
 
 impl<R: Real> Pnt<R> {
     #[inline(always)]
-    fn blend(mask: u64, a: Pnt<R>, b: Pnt<R>) -> Pnt<R> {
+    fn blend(mask: R::Mask, a: Pnt<R>, b: Pnt<R>) -> Pnt<R> {
         Pnt {
             alpha: R::blend(mask, a.alpha, b.alpha),
             cost: R::blend(mask, a.cost, b.cost),
@@ -196,7 +201,12 @@ fn row_update<R: Real>(kind: RowKind, jar: R, d: R, r: R, f: R) -> (R, R, R) {
 /// and the cost (constraint + Gauss, as PrimalUpdateConstraint adds it).
 /// Returns the cost.
 #[inline(always)]
-fn update_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: u64) -> R {
+fn update_constraint<R: Real>(
+    c: &Consts<R>,
+    b: &mut Block<R>,
+    isl: &Island<R>,
+    mask: R::Mask,
+) -> R {
     let z = R::default();
     let half = R::splat(0.5);
     let mut s = z;
@@ -205,7 +215,7 @@ fn update_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, 
     for &r in isl.rows {
         let row = &c.rows[r];
         let pm = e.present[r] & mask;
-        if pm == 0 {
+        if pm.none() {
             continue;
         }
         let (force, st, cost) = row_update(row.kind, sv.Jaref[r], e.D[r], e.R[r], row.frictionloss);
@@ -220,7 +230,7 @@ fn update_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, 
     for &r in isl.rows {
         let row = &c.rows[r];
         let pm = e.present[r] & mask;
-        if pm != 0 {
+        if pm.any() {
             let f = R::blend(pm, row.jac * e.force[r], z);
             b.qfrc_constraint[row.dof] += f;
         }
@@ -235,7 +245,7 @@ fn update_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, 
 
 /// grad = Ma - qfrc_smooth - qfrc_constraint on the island (lanes in `mask`).
 #[inline(always)]
-fn update_grad<R: Real>(b: &mut Block<R>, isl: &Island<R>, mask: u64) {
+fn update_grad<R: Real>(b: &mut Block<R>, isl: &Island<R>, mask: R::Mask) {
     for i in isl.d0..isl.d1 {
         let g = b.solver.Ma[i] - b.qfrc_smooth[i] - b.qfrc_constraint[i];
         b.solver.grad[i] = R::blend(mask, g, b.solver.grad[i]);
@@ -245,7 +255,7 @@ fn update_grad<R: Real>(b: &mut Block<R>, isl: &Island<R>, mask: u64) {
 /// H = M + J' D J (D of quadratic rows only), factorised (MakeHessian +
 /// FactorizeHessian), for the lanes in `mask`.
 #[inline(always)]
-fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: u64) {
+fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: R::Mask) {
     let z = R::default();
     let quad = R::splat(state::QUADRATIC);
     let sv = &mut b.solver;
@@ -257,7 +267,7 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
     }
     for &r in isl.rows {
         let pm = b.efc.present[r] & mask;
-        if pm == 0 {
+        if pm.none() {
             continue;
         }
         let row = &c.rows[r];
@@ -271,7 +281,7 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
 
 /// Mgrad = H^-1 grad (lanes in `mask`).
 #[inline(always)]
-fn update_mgrad<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: u64) {
+fn update_mgrad<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask: R::Mask) {
     let sv = &mut b.solver;
     let (d0, d1) = (isl.d0, isl.d1);
     // solve into `Mv` as scratch, then blend (Mv is recomputed by the line search)
@@ -282,26 +292,40 @@ fn update_mgrad<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
     }
 }
 
-/// PrimalEval at per-lane step `alpha`.
+/// What PrimalPrepare computes once per line search: the Gauss term's
+/// quadratic coefficients and the magnitude of the addends of the linear
+/// one (for the round-off floor of [`Real::LS_ROUNDOFF`]).
+#[derive(Clone, Copy)]
+struct Prep<R: Real> {
+    quad_gauss: [R; 3],
+    g1_mag: R,
+}
+
+/// PrimalEval at per-lane step `alpha`; with `MAG` also the sum of the
+/// magnitudes of the derivative's addends (0 otherwise).
 #[inline(always)]
-fn eval<R: Real>(
+fn eval<R: Real, const MAG: bool>(
     c: &Consts<R>,
     b: &Block<R>,
     isl: &Island<R>,
-    quad_gauss: [R; 3],
+    prep: &Prep<R>,
     alpha: R,
-) -> Pnt<R> {
+) -> (Pnt<R>, R) {
+    let quad_gauss = prep.quad_gauss;
     let z = R::default();
     let two = R::splat(2.0);
     let mut cost = z;
     let mut d0 = z;
     let mut d1 = z;
     let mut qt = [z, quad_gauss[1], quad_gauss[2]];
+    // magnitude of d0's addends (only used where R::LS_ROUNDOFF > 0)
+    let floor_on = MAG && R::LS_ROUNDOFF > 0.0;
+    let mut mag = prep.g1_mag;
     let e = &b.efc;
     let sv = &b.solver;
     for &r in isl.rows {
         let pm = e.present[r];
-        if pm == 0 {
+        if pm.none() {
             continue;
         }
         let row = &c.rows[r];
@@ -318,6 +342,10 @@ fn eval<R: Real>(
                 let neg = !inside & x.le_mask(-rf);
                 let dd0 = R::blend(inside, d * x * dir, R::blend(neg, -f * dir, f * dir));
                 let dd1 = R::blend(inside, d * dir * dir, z);
+                if floor_on {
+                    let m_in = (d * dir).abs() * (start.abs() + (alpha * dir).abs());
+                    mag += R::blend(pm, R::blend(inside, m_in, (f * dir).abs()), z);
+                }
                 cost += R::blend(pm, dc, z);
                 d0 += R::blend(pm, dd0, z);
                 d1 += R::blend(pm, dd1, z);
@@ -328,6 +356,9 @@ fn eval<R: Real>(
                 let act = pm & x.lt_mask(z);
                 qt[0] += R::blend(act, q[0] - cost0, z);
                 qt[1] += R::blend(act, q[1], z);
+                if floor_on {
+                    mag += R::blend(act, q[1].abs(), z);
+                }
                 qt[2] += R::blend(act, q[2], z);
                 cost -= R::blend(pm & !act, cost0, z);
             }
@@ -338,62 +369,66 @@ fn eval<R: Real>(
     d1 += two * qt[2];
     // convexity safeguard (SHOULD NOT OCCUR)
     let d1 = R::blend(d1.le_mask(z), R::splat(MINVAL), d1);
-    Pnt {
-        alpha,
-        cost,
-        d0,
-        d1,
+    if floor_on {
+        mag += (two * alpha * qt[2]).abs();
     }
+    (
+        Pnt {
+            alpha,
+            cost,
+            d0,
+            d1,
+        },
+        mag,
+    )
 }
 
 /// Ends the line search of the lanes in `mask` (not yet done) at point `p`.
 #[inline(always)]
-fn finish<R: Real>(mask: u64, p: &Pnt<R>, alpha_out: &mut R, impr_out: &mut R, done: &mut u64) {
+fn finish<R: Real>(
+    mask: R::Mask,
+    p: &Pnt<R>,
+    alpha_out: &mut R,
+    impr_out: &mut R,
+    done: &mut R::Mask,
+) {
     let m = mask & !*done;
     *alpha_out = R::blend(m, p.alpha, *alpha_out);
     *impr_out = R::blend(m, -p.cost, *impr_out);
     *done |= m;
 }
 
-/// Increments `it[l]` for the lanes of `mask`.
+/// Adds one evaluation to the per-lane counters `it` for the lanes of
+/// `mask` (counts are small integers, exact in any precision).
 #[inline(always)]
-fn count(it: &mut [u32; 64], mask: u64) {
-    let mut m = mask;
-    while m != 0 {
-        let l = m.trailing_zeros() as usize;
-        it[l] += 1;
-        m &= m - 1;
-    }
+fn count<R: Real>(it: &mut R, mask: R::Mask) {
+    *it += R::blend(mask, R::splat(1.0), R::default());
 }
 
-/// Lanes `l` with `it[l] < n`.
+/// Lanes whose count `it` is below `n`.
 #[inline(always)]
-fn below(it: &[u32; 64], n: usize, lanes: usize) -> u64 {
-    let mut m = 0u64;
-    for (l, &v) in it.iter().enumerate().take(lanes) {
-        m |= (((v as usize) < n) as u64) << l;
-    }
-    m
+fn below<R: Real>(it: R, n: usize) -> R::Mask {
+    it.lt_mask(R::splat(n as f64))
 }
 
 /// MuJoCo's `PrimalSearch` for the lanes in `on`, in lockstep: returns
 /// the step `alpha` (0 where no improvement was found or for lanes not in
 /// `on`) and the improvement `-cost(alpha)`. Needs `search` set.
 #[inline(always)]
-fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u64) -> (R, R) {
+fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R::Mask) -> (R, R) {
     let z = R::default();
     let half = R::splat(0.5);
     let minval = R::splat(MINVAL);
     let (dd0, dd1) = (isl.d0, isl.d1);
     let mut alpha_out = z;
     let mut impr_out = z;
-    let mut it = [0u32; 64];
+    let mut it = R::default();
     let lsn = c.ls_iterations;
 
     // search vector length
     let snorm = dot(&b.solver.search, &b.solver.search, dd0, dd1).sqrt();
     let on = on & !snorm.lt_mask(minval);
-    if on == 0 {
+    if on.none() {
         return (alpha_out, impr_out);
     }
     let gtol = c.ls_tolerance * snorm / isl.scale;
@@ -408,11 +443,20 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
         }
     }
     // PrimalPrepare
-    let quad_gauss = {
+    let prep = {
         let sv = &b.solver;
         let g1 = dot(&sv.search, &sv.Ma, dd0, dd1) - dot(&b.qfrc_smooth, &sv.search, dd0, dd1);
         let g2 = half * dot(&sv.search, &sv.Mv, dd0, dd1);
-        [z, g1, g2]
+        let mut g1_mag = z;
+        if R::LS_ROUNDOFF > 0.0 {
+            for i in dd0..dd1 {
+                g1_mag += (sv.search[i] * sv.Ma[i]).abs() + (b.qfrc_smooth[i] * sv.search[i]).abs();
+            }
+        }
+        Prep {
+            quad_gauss: [z, g1, g2],
+            g1_mag,
+        }
     };
     {
         let sv = &mut b.solver;
@@ -428,10 +472,17 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
 
     let mut done = !on;
 
-    let p0 = eval(c, b, isl, quad_gauss, z);
+    let (p0, mag0) = eval::<R, true>(c, b, isl, &prep, z);
     count(&mut it, on);
     let a1 = p0.alpha - p0.d0 / p0.d1;
-    let mut p1 = eval(c, b, isl, quad_gauss, a1);
+    let (mut p1, mag1) = eval::<R, true>(c, b, isl, &prep, a1);
+    // MuJoCo's tolerance, floored at the derivative's round-off over the
+    // first two points (f32 only, see Real::LS_ROUNDOFF)
+    let gtol = if R::LS_ROUNDOFF > 0.0 {
+        gtol.max(R::splat(R::LS_ROUNDOFF) * mag0.max(mag1))
+    } else {
+        gtol
+    };
     count(&mut it, on);
     let conv = p1.d0.abs().lt_mask(gtol) & (p1.alpha.eq_mask(z) | p1.cost.lt_mask(z));
     finish(conv & on, &p1, &mut alpha_out, &mut impr_out, &mut done);
@@ -441,21 +492,21 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
     let mut p1next = p1;
     let mut p2next = p1;
     let mut phase1 = on & !done;
-    let mut phase2 = 0u64;
-    while (phase1 | phase2) & !done != 0 {
+    let mut phase2 = R::Mask::NONE;
+    while ((phase1 | phase2) & !done).any() {
         phase1 &= !done;
         phase2 &= !done;
         // one-sided search: continue, or leave for bracketing / failure
-        let cond = (p1.d0 * dir).le_mask(-gtol) & below(&it, lsn, R::LANES);
+        let cond = (p1.d0 * dir).le_mask(-gtol) & below(it, lsn);
         let step = phase1 & cond;
         let leave = phase1 & !cond;
-        let fail = leave & !below(&it, lsn, R::LANES);
+        let fail = leave & !below(it, lsn);
         finish(fail, &p1, &mut alpha_out, &mut impr_out, &mut done);
         let enter2 = leave & !fail;
         // bracketed search: the evaluation budget
-        let cont2 = phase2 & below(&it, lsn, R::LANES);
+        let cont2 = phase2 & below(it, lsn);
         let exhausted = phase2 & !cont2;
-        if exhausted != 0 {
+        if exhausted.any() {
             let c1 = p1.cost.le_mask(p2.cost) & p1.cost.lt_mask(z);
             let c2 = !c1 & p2.cost.le_mask(p1.cost) & p2.cost.lt_mask(z);
             finish(
@@ -491,13 +542,13 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
         let newton = p1.alpha - p1.d0 / p1.d1;
         let mid = half * (p1.alpha + p2.alpha);
         let m1 = step | enter2 | cont2;
-        if m1 == 0 {
-            phase1 = 0;
+        if m1.none() {
+            phase1 = R::Mask::NONE;
             phase2 &= !exhausted;
             continue;
         }
         let alpha = R::blend(step | enter2, newton, mid);
-        let e1 = eval(c, b, isl, quad_gauss, alpha);
+        let (e1, _) = eval::<R, false>(c, b, isl, &prep, alpha);
         count(&mut it, m1);
         // one-sided step
         p2 = Pnt::blend(step, p1, p2);
@@ -509,10 +560,10 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
         p2next = Pnt::blend(enter2, p1_old, p2next);
         p1next = Pnt::blend(enter2, e1, p1next);
         // bracketing round
-        if cont2 != 0 {
+        if cont2.any() {
             let pmid = e1;
             let cands = [p1next, p2next, pmid];
-            let mut found = 0u64;
+            let mut found = R::Mask::NONE;
             let mut best = pmid;
             for cd in &cands {
                 let m = cd.d0.abs().lt_mask(gtol) & (!found | cd.cost.lt_mask(best.cost));
@@ -528,9 +579,9 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
             );
             let upd = cont2 & !found;
             // updateBracket for p1, then for p2, over the same candidates
-            let mut flags = [0u64; 2];
+            let mut flags = [R::Mask::NONE; 2];
             for (k, p) in [&mut p1, &mut p2].into_iter().enumerate() {
-                let mut fl = 0u64;
+                let mut fl = R::Mask::NONE;
                 for cd in &cands {
                     let neg = p.d0.lt_mask(z) & cd.d0.lt_mask(z) & p.d0.lt_mask(cd.d0);
                     let pos = !neg & p.d0.gt_mask(z) & cd.d0.gt_mask(z) & p.d0.gt_mask(cd.d0);
@@ -540,13 +591,13 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
                 }
                 flags[k] = fl;
             }
-            if flags[0] != 0 {
-                let e2 = eval(c, b, isl, quad_gauss, p1.alpha - p1.d0 / p1.d1);
+            if flags[0].any() {
+                let (e2, _) = eval::<R, false>(c, b, isl, &prep, p1.alpha - p1.d0 / p1.d1);
                 count(&mut it, flags[0]);
                 p1next = Pnt::blend(flags[0], e2, p1next);
             }
-            if flags[1] != 0 {
-                let e3 = eval(c, b, isl, quad_gauss, p2.alpha - p2.d0 / p2.d1);
+            if flags[1].any() {
+                let (e3, _) = eval::<R, false>(c, b, isl, &prep, p2.alpha - p2.d0 / p2.d1);
                 count(&mut it, flags[1]);
                 p2next = Pnt::blend(flags[1], e3, p2next);
             }
@@ -563,7 +614,7 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u6
 /// mj_solPrimal (Newton) on one island for the lanes in `on`; `qacc` holds
 /// the start (the warm start) and receives the solution.
 #[inline(always)]
-fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u64) {
+fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R::Mask) {
     let z = R::default();
     let half = R::splat(0.5);
     let tol = c.tolerance;
@@ -589,7 +640,7 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u
     let gnorm = isl.scale * dot(&b.solver.grad, &b.solver.grad, d0, d1).sqrt();
     let flg_gradient = gnorm.lt_mask(tol);
     let mut done = !on | (gap.lt_mask(tol) & flg_gradient);
-    if on & !done != 0 {
+    if (on & !done).any() {
         let m = on & !done;
         make_hessian(c, b, isl, m);
         update_mgrad(c, b, isl, m);
@@ -600,14 +651,14 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u
         b.solver.search[i] = -b.solver.Mgrad[i];
     }
     let mut iter = 0;
-    while on & !done != 0 && iter < c.iterations {
+    while (on & !done).any() && iter < c.iterations {
         let act = on & !done;
         let (alpha, ls_impr) = line_search(c, b, isl, act);
         // no improvement: done
         let stop = act & alpha.eq_mask(z);
         done |= stop;
         let mv = act & !stop;
-        if mv == 0 {
+        if mv.none() {
             break;
         }
         {
@@ -627,7 +678,7 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: u
         let improvement = isl.scale * ls_impr;
         let gradient = isl.scale * dot(&b.solver.grad, &b.solver.grad, d0, d1).sqrt();
         let dec = (half * isl.scale * dot(&b.solver.grad, &b.solver.Mgrad, d0, d1)).max(z);
-        let mut l = mv;
+        let mut l = mv.bits();
         while l != 0 {
             let k = l.trailing_zeros() as usize;
             b.solver.niter[k] += 1;
@@ -654,7 +705,7 @@ fn constraint_cost<R: Real>(c: &Consts<R>, b: &Block<R>, jar: impl Fn(usize) -> 
     let mut s = z;
     for (r, row) in c.rows.iter().enumerate() {
         let pm = e.present[r];
-        if pm == 0 {
+        if pm.none() {
             continue;
         }
         let (_, _, cost) = row_update(row.kind, jar(r), e.D[r], e.R[r], row.frictionloss);
@@ -704,7 +755,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         b.efc.force[r] = z;
         b.efc.state[r] = z;
     }
-    if any == 0 {
+    if any.none() {
         b.qacc.copy_from_slice(&b.qacc_smooth);
         return;
     }
@@ -735,13 +786,16 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     if c.islands {
         // dofs outside every island (per lane): qacc_smooth
         for (t, tree) in c.trees.iter().enumerate() {
-            let m = tree.rows.iter().fold(0u64, |m, &r| m | b.efc.present[r]);
+            let m = tree
+                .rows
+                .iter()
+                .fold(R::Mask::NONE, |m, &r| m | b.efc.present[r]);
             b.solver.island[t] = m;
         }
         for i in 0..nv {
             let t = c.dof_tree[i];
             let m = if t == usize::MAX {
-                0
+                R::Mask::NONE
             } else {
                 b.solver.island[t]
             };
@@ -749,7 +803,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         }
         for (t, tree) in c.trees.iter().enumerate() {
             let on = b.solver.island[t];
-            if on == 0 {
+            if on.none() {
                 continue;
             }
             let mut tr = z;
@@ -771,7 +825,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
             let z = R::default();
             for (r, row) in c.rows.iter().enumerate() {
                 let pm = b.efc.present[r];
-                if pm == 0 {
+                if pm.none() {
                     continue;
                 }
                 let jar = row.jac * b.qacc_smooth[row.dof] - b.efc.aref[r];
