@@ -8,7 +8,7 @@ use std::time::Instant;
 fn run<R: Real>(name: &str, m: &Model, n: usize, steps: usize) {
     let mut d = Data::<R>::new(m, n).unwrap();
     let ctrl = |bi: usize, s: usize, b: &mut Block<R>| {
-        if s % 10 == 0 {
+        if s.is_multiple_of(10) {
             for a in 0..b.ctrl.len() {
                 b.ctrl[a] = R::from_f64_lanes(|l| {
                     (((bi * R::LANES + l) * 7 + s * 13 + a) % 31) as f64 / 20.0 - 0.75
