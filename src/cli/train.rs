@@ -392,6 +392,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
             rollout_s: t.rollout_s,
             update_s: t.update_s,
         });
+        // region: progress-line
         let ret = rec
             .episode_return
             .map_or_else(|| "     -".to_string(), |r| format!("{r:6.1}"));
@@ -400,6 +401,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
             rec.iteration,
             fmt_rate(sps)
         );
+        // endregion
         if let Some(b) = &bar {
             b.set_position(rec.iteration as u64);
             b.set_message(format!("return {ret}  {} env-steps/s", fmt_rate(sps)));

@@ -17,6 +17,7 @@ fn main() {
         args.first().copied().unwrap_or(4096),
         args.get(1).copied().unwrap_or(1000),
     );
+    // region: physics-alone
     let m = horde_mjcf::load_str(Cartpole::MJCF, Cartpole::MJCF_FILE).unwrap();
     let mut d = Data::<F32x16>::new(&m, n).unwrap();
     let t = Instant::now();
@@ -24,6 +25,7 @@ fn main() {
         horde_physics::step_batch(&m, &mut d, 2);
     }
     let phys = t.elapsed().as_secs_f64();
+    // endregion
     println!(
         "physics 2 steps: {:.1} M worlds/s",
         (n * steps) as f64 / phys / 1e6

@@ -51,6 +51,7 @@ pub fn episode_key(env_key: Key, episode: u64) -> Key {
     }
 }
 
+// region: classify
 /// How one control step of one env ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct StepEnd {
@@ -77,6 +78,7 @@ pub fn classify(terminated: bool, steps: u32, max_episode_steps: u32) -> StepEnd
         truncated: !terminated && steps >= max_episode_steps,
     }
 }
+// endregion
 
 /// Running state of one env's current episode.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]

@@ -16,6 +16,7 @@
 use horde_physics::{Block, Model, Real};
 use horde_rng::Key;
 
+// region: task-trait
 /// A reinforcement-learning task on an MJCF model.
 pub trait Task: Send + Sync + 'static {
     /// Registered name (`horde env rollout --task NAME`).
@@ -69,3 +70,4 @@ pub trait Task: Send + Sync + 'static {
     /// positive value (1) where terminated, 0 elsewhere.
     fn terminated<R: Real>(b: &Block<R>) -> R;
 }
+// endregion

@@ -374,6 +374,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                     }
                 });
             }
+            // region: env-step
             T::apply_action(&sc.act, &mut b.ctrl);
             for _ in 0..T::FRAME_SKIP {
                 horde_physics::step(c.model, b);
@@ -420,6 +421,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                     reset_mask |= 1 << l;
                 }
             }
+            // endregion
             let range = li0 * od..(li0 + lanes) * od;
             c.obs[range.clone()].copy_from_slice(&c.final_obs[range]);
             if reset_mask != 0 {

@@ -52,6 +52,7 @@ pub fn step_batch<R: Real>(m: &Model, d: &mut Data<R>, nsteps: usize) -> StepRep
     step_batch_with(m, d, nsteps, &|_, _, _: &mut Block<R>| {})
 }
 
+// region: step-batch
 /// As [`step_batch`], with `ctrl(block, step, &mut block_data)` called
 /// before every step of every block (block index, step index within this
 /// call) to set `ctrl` (or anything else of the block's state).
@@ -95,6 +96,7 @@ where
     }
     rep
 }
+// endregion
 
 struct ForwardKernel<'a, R: Real> {
     blocks: &'a mut [Block<R>],

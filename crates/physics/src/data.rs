@@ -212,6 +212,7 @@ impl<R: Real> Block<R> {
     }
 }
 
+// region: data
 /// Batched data for `nworld` worlds, structure of arrays in blocks of
 /// `R::LANES` worlds: world `w` lives in block `w / LANES`, lane
 /// `w % LANES`. Padding lanes of the last block hold valid states (qpos0)
@@ -225,6 +226,7 @@ pub struct Data<R: Real> {
     /// the model's constants in `R` (shared with every block)
     pub consts: Arc<Consts<R>>,
 }
+// endregion
 
 macro_rules! vec_getter {
     ($(#[$doc:meta] $name:ident),* $(,)?) => {

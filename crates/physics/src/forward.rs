@@ -26,6 +26,7 @@ pub fn fwd_acceleration<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     solve_ld(c, &b.qLD, &b.qLDiagInv, &mut b.qacc_smooth);
 }
 
+// region: stages
 /// (qpos) => (xpos ... cdof, qM, qLD, efc rows)
 ///
 /// mj_fwdPosition: kinematics, com_pos, crb, make_m, factor_m, then
@@ -80,6 +81,7 @@ pub fn forward_stages<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         fwd_constraint(c, b);
     }
 }
+// endregion
 
 /// Folds `xs` into `acc` so that a lane of `acc` ends up NaN if any of its
 /// values is NaN or infinite, and otherwise at least the largest magnitude.
@@ -107,6 +109,7 @@ fn flag_bad<R: Real>(diverged: &mut [bool], acc: R) {
     }
 }
 
+// region: step
 /// (qpos, qvel, ctrl) => (qpos, qvel, time, derived quantities of the pre-step state)
 ///
 /// mj_step with these model constants: check qpos/qvel, forward, check
@@ -143,6 +146,7 @@ pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         euler(c, b);
     }
 }
+// endregion
 
 /// mj_forward on one block (no integration). The block carries its model
 /// constants (built by [`crate::Data::new`] from `m`); `m` is only checked

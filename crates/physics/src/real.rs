@@ -367,6 +367,7 @@ scalar_real!(f32, "f32", sin_cos_f32, 8.0 * f32::EPSILON as f64);
 
 macro_rules! lane_type {
     ($name:ident, $t:ty, $n:expr, $m:ident, $i:ty, $u:ty, $label:expr, $sc:ident, $ls:expr, $doc:expr) => {
+        // region: lanes
         #[doc = $doc]
         #[derive(Clone, Copy, Debug, PartialEq)]
         #[repr(C, align(64))]
@@ -405,6 +406,7 @@ macro_rules! lane_type {
                 self.map2(o, |a, b| a + b)
             }
         }
+        // endregion
         impl Sub for $name {
             type Output = Self;
             #[inline(always)]

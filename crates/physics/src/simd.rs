@@ -91,6 +91,7 @@ pub fn dispatch<K: Kernel>(k: K) -> K::Output {
     dispatch_with(detect(), k)
 }
 
+// region: dispatch
 /// Runs `k` compiled for `isa`, or for the best available instruction set
 /// below it if this CPU lacks `isa` (so it never executes unsupported
 /// instructions). Results are bitwise the same for every `isa`.
@@ -118,6 +119,7 @@ pub fn dispatch_with<K: Kernel>(isa: Isa, k: K) -> K::Output {
         k.run()
     }
 }
+// endregion
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl,avx2,avx,sse4.2,popcnt")]

@@ -90,6 +90,7 @@ pub struct PpoConfig {
     pub precision: PrecisionName,
 }
 
+// region: defaults
 impl Default for PpoConfig {
     fn default() -> Self {
         PpoConfig {
@@ -114,6 +115,7 @@ impl Default for PpoConfig {
         }
     }
 }
+// endregion
 
 impl PpoConfig {
     /// Reads a TOML file (every key optional; unknown keys are errors).

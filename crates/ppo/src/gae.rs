@@ -22,6 +22,7 @@ pub struct GaeInput<'a> {
     pub last_values: &'a [f32],
 }
 
+// region: gae
 /// Writes advantages and returns (`advantages + values`), `[num_steps][num_envs]`.
 pub fn compute_gae(
     input: &GaeInput<'_>,
@@ -63,6 +64,7 @@ pub fn compute_gae(
         }
     }
 }
+// endregion
 
 #[cfg(test)]
 mod tests {

@@ -149,6 +149,7 @@ impl<'a> PolicyLoss<'a> {
         }
     }
 
+    // region: policy-rows
     /// Rows `row0..row0 + rows` with their policy means `mean`
     /// (`[rows * act_dim]`): writes dL/dmean for them into `d_mean` and adds
     /// their dL/dlog_std into `d_log_std`. Call in row order.
@@ -186,6 +187,7 @@ impl<'a> PolicyLoss<'a> {
             }
         }
     }
+    // endregion
 
     /// The statistics, once every row went through [`PolicyLoss::rows`];
     /// adds the entropy bonus's gradient to `d_log_std`.
@@ -217,6 +219,7 @@ pub fn policy_loss(
     p.finish(d_log_std)
 }
 
+// region: value-rows
 /// Rows `row0..row0 + value.len()` of the value half: writes dL/dvalue
 /// (including vf_coef) for them and returns their sum of
 /// `max((v-R)^2, (v_clip-R)^2)`. `b` is the minibatch size.
@@ -250,6 +253,7 @@ pub fn value_rows(
     }
     v_sum
 }
+// endregion
 
 /// The value half: clipped value loss `0.5 * mean(max((v-R)^2, (v_clip-R)^2))`
 /// (returned without vf_coef); writes dL/dvalue including vf_coef. Reads

@@ -235,6 +235,7 @@ impl Trainer {
         (rollout, update)
     }
 
+    // region: iteration
     /// One full iteration: rollout, GAE, update. `on_frame` sees the env
     /// after every control step (used by the recorder); pass `|_| {}` otherwise.
     pub fn iterate(
@@ -278,7 +279,9 @@ impl Trainer {
             },
         ))
     }
+    // endregion
 
+    // region: rollout
     /// Collects `num_steps` control steps of every env. Returns the sum of
     /// finished episodes' returns and lengths and their count.
     fn rollout(
@@ -360,7 +363,9 @@ impl Trainer {
             .critic_values(&mut self.ws, obs, n, &mut self.ro.last_values)?;
         Ok((ep_sum, ep_len, ep_count))
     }
+    // endregion
 
+    // region: gae-call
     fn gae(&mut self) {
         let input = GaeInput {
             num_envs: self.cfg.num_envs,
@@ -379,7 +384,9 @@ impl Trainer {
             &mut self.ro.returns,
         );
     }
+    // endregion
 
+    // region: update
     /// update_epochs x num_minibatches steps of Adam on the PPO loss. Returns
     /// means of (pg_loss, v_loss, entropy, approx_kl, clipfrac, grad_norm).
     fn update(&mut self) -> Result<[f64; 6], TrainError> {
@@ -441,6 +448,7 @@ impl Trainer {
         self.net.flush()?;
         Ok(sums.map(|x| x / count as f64))
     }
+    // endregion
 
     /// Deterministic evaluation: the mean action on `eval_envs` fresh envs
     /// for up to `eval_steps` control steps; the mean return (steps survived,

@@ -23,6 +23,7 @@ pub const ANGLE_LIMIT: f64 = 0.2095;
 /// Termination threshold on `|qpos[0]|` (cart position, metres).
 pub const CART_LIMIT: f64 = 2.4;
 
+// region: cartpole
 impl Task for Cartpole {
     const NAME: &'static str = "cartpole";
     const MJCF: &'static str = include_str!("../../../../assets/models/cartpole.xml");
@@ -86,3 +87,4 @@ impl Task for Cartpole {
         pole.max(cart)
     }
 }
+// endregion

@@ -26,4 +26,6 @@ macro_rules! registry {
     };
 }
 
+// region: registry
 registry!(cartpole::Cartpole);
+// endregion
