@@ -408,6 +408,8 @@ struct Chapter {
     rendered: Option<String>,
     /// what is wrong (resolution errors and differences)
     problems: Vec<Problem>,
+    /// what stops the chapter from being rendered (also in `problems`)
+    unresolved: Vec<Problem>,
     /// the panels' sources, for the orphan check
     shown: Vec<PanelSpec>,
     /// files read
@@ -420,6 +422,7 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
         text: String::new(),
         rendered: None,
         problems: Vec::new(),
+        unresolved: Vec::new(),
         shown: Vec::new(),
         inputs: BTreeSet::new(),
     };
@@ -427,10 +430,11 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
     let text = match src.read(rel) {
         Ok(t) => t.to_string(),
         Err(e) => {
-            ch.problems.push(Problem {
+            ch.unresolved.push(Problem {
                 place: rel.to_string(),
                 message: e,
             });
+            ch.problems = ch.unresolved.clone();
             return ch;
         }
     };
@@ -439,15 +443,15 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
         Ok(s) => s,
         Err(errs) => {
             for e in errs {
-                ch.problems.push(Problem {
+                ch.unresolved.push(Problem {
                     place: at(e.line),
                     message: e.message,
                 });
             }
+            ch.problems = ch.unresolved.clone();
             return ch;
         }
     };
-    let mut resolved_ok = true;
     let mut panels: Vec<Shown> = Vec::new();
     let mut npanel = 0usize;
     let mut sources: Vec<(String, Source, String)> = Vec::new();
@@ -471,9 +475,8 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
                 let figs = match doc::figures(&text, line) {
                     Ok(f) => f,
                     Err(errs) => {
-                        resolved_ok = false;
                         for e in errs {
-                            ch.problems.push(Problem {
+                            ch.unresolved.push(Problem {
                                 place: at(e.line),
                                 message: e.message,
                             });
@@ -506,13 +509,12 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
                             values.push(v);
                         }
                         Err(e) => {
-                            resolved_ok = false;
                             if let Ok(s) =
                                 parse_source(f.spec.split_whitespace().next().unwrap_or(""))
                             {
                                 ch.inputs.insert(s.file);
                             }
-                            ch.problems.push(Problem {
+                            ch.unresolved.push(Problem {
                                 place: at(f.line),
                                 message: format!("{label} ({}): {e}", f.spec),
                             });
@@ -578,9 +580,8 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
                         panels.push(shown);
                     }
                     Err(e) => {
-                        resolved_ok = false;
                         let what = parsed.map_or(spec.clone(), |p| p.to_string());
-                        ch.problems.push(Problem {
+                        ch.unresolved.push(Problem {
                             place: at(line),
                             message: format!("panel {n} ({what}): {e}"),
                         });
@@ -621,8 +622,7 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
                         });
                     }
                     Err(e) => {
-                        resolved_ok = false;
-                        ch.problems.push(Problem {
+                        ch.unresolved.push(Problem {
                             place: at(line),
                             message: format!("{label} ({spec}): {e}"),
                         });
@@ -637,7 +637,8 @@ fn process_chapter(src: &mut Sources<'_>, rel: &str) -> Chapter {
             }
         }
     }
-    if !resolved_ok {
+    if !ch.unresolved.is_empty() {
+        ch.problems.extend(ch.unresolved.iter().cloned());
         return ch;
     }
     // The colophon goes last, after the prose's trailing blank lines are
@@ -891,6 +892,7 @@ fn run(root: &Path) -> Result<Run, Problems> {
     })
 }
 
+// region: check
 /// Checks the guide under `root` against the source and the measurement
 /// files; `Ok` when every chapter is exactly what [`render`] writes.
 pub fn check(root: &Path) -> Result<(), Problems> {
@@ -903,6 +905,7 @@ pub fn check(root: &Path) -> Result<(), Problems> {
         Err(Problems(all))
     }
 }
+// endregion
 
 /// Renders every chapter under `root` in place; returns the chapters that
 /// changed. Writes nothing if any panel, table or figure cannot be
@@ -913,7 +916,7 @@ pub fn render(root: &Path) -> Result<Vec<String>, Problems> {
     let mut unresolved = Vec::new();
     for c in &r.chapters {
         if c.rendered.is_none() {
-            unresolved.extend(c.problems.iter().cloned());
+            unresolved.extend(c.unresolved.iter().cloned());
         }
     }
     if !unresolved.is_empty() {
