@@ -79,10 +79,10 @@ impl Model {
 impl Model {
     /// Checks that the engine can simulate this model faithfully: array
     /// sizes agree with `nq`/`nv`/`nu`/`nbody`/`njnt`/`ngeom`, bodies are
-    /// numbered parents first, every joint is a 1-dof hinge or slide whose
-    /// dof is joint-numbered, the integrator is Euler, and the model uses
-    /// nothing that is not simulated yet: joint limits (`jnt_limited`, the
-    /// limit constraint is not enforced) and contacts (non-zero
+    /// numbered parents first, joints and dofs are numbered body by body,
+    /// limits are well formed (hinge/slide `lo < hi`, no limited free
+    /// joint), `solimp` powers are integers, and the model uses nothing
+    /// that is not simulated yet: contacts (geoms that can collide by
     /// `geom_contype`/`geom_conaffinity`) are rejected with an error that
     /// says so.
     pub fn check_supported(&self) -> Result<(), PhysicsError> {
@@ -232,22 +232,21 @@ impl Model {
                     return Err(invalid(format!("dof {d} does not belong to joint {j}")));
                 }
             }
-            if m.jnt_stiffness[j] != 0.0 && matches!(t, JointType::Free | JointType::Ball) {
-                return Err(PhysicsError::Unsupported(format!(
-                    "joint {j} ({name:?}) is a {} joint with stiffness {}: springs on ball and free joints are not simulated yet",
-                    t.as_str(),
-                    m.jnt_stiffness[j]
-                )));
-            }
-            if m.jnt_limited[j] && matches!(t, JointType::Free | JointType::Ball) {
-                return Err(PhysicsError::Unsupported(format!(
-                    "joint {j} ({name:?}) is a limited {} joint: ball joint limits are not simulated yet",
-                    t.as_str()
+            if m.jnt_limited[j] && t == JointType::Free {
+                return Err(invalid(format!(
+                    "joint {j} ({name:?}) is a limited free joint (MuJoCo never limits free joints)"
                 )));
             }
             if m.jnt_limited[j] {
                 let [lo, hi] = m.jnt_range[j];
-                if lo.is_nan() || hi.is_nan() || lo >= hi || !m.jnt_margin[j].is_finite() {
+                // a ball joint's limit is the angle max(range) (MJCF
+                // demands range[0] = 0); a hinge/slide needs lo < hi
+                let bad_range = if t == JointType::Ball {
+                    !lo.is_finite() || !hi.is_finite()
+                } else {
+                    lo.is_nan() || hi.is_nan() || lo >= hi
+                };
+                if bad_range || !m.jnt_margin[j].is_finite() {
                     return Err(invalid(format!(
                         "joint {j} ({name:?}) has range [{lo}, {hi}], margin {}",
                         m.jnt_margin[j]

@@ -30,12 +30,17 @@ pub struct JointC<R: Real> {
     pub qpos0: R,
     /// `qpos0 == 0` exactly (hinge/slide)
     pub qpos0_zero: bool,
-    /// jnt_stiffness (hinge/slide)
+    /// jnt_stiffness
     pub stiffness: R,
     /// `jnt_stiffness != 0` and springs enabled
     pub has_stiffness: bool,
     /// qpos_spring of a hinge/slide coordinate (springref)
     pub qpos_spring: R,
+    /// qpos_spring of a free joint's position (zero for other joints)
+    pub spring_pos: [R; 3],
+    /// qpos_spring of a ball joint's or a free joint's quaternion
+    /// (identity for hinge/slide)
+    pub spring_quat: [R; 4],
 }
 
 /// One body in step-ready form.
@@ -103,6 +108,10 @@ pub enum RowKind {
     LimitLower,
     /// `mjCNSTR_LIMIT_JOINT`, upper side of a hinge/slide range.
     LimitUpper,
+    /// `mjCNSTR_LIMIT_JOINT` of a ball joint: the rotation angle against
+    /// `max(range)`; a Jacobian on the joint's 3 dofs that depends on the
+    /// state (minus the unit rotation axis, per lane in `Efc::jac3`).
+    LimitBall,
 }
 
 impl RowKind {
@@ -110,14 +119,16 @@ impl RowKind {
     pub fn efc_type(self) -> &'static str {
         match self {
             RowKind::FrictionDof => "friction_dof",
-            RowKind::LimitLower | RowKind::LimitUpper => "limit_joint",
+            RowKind::LimitLower | RowKind::LimitUpper | RowKind::LimitBall => "limit_joint",
         }
     }
 }
 
 /// One possible constraint row of the model, in MuJoCo's order (friction
 /// loss rows by dof, then limit rows by joint, lower side first). A row's
-/// Jacobian is `jac` at dof `dof` (the joint-space rows touch one dof).
+/// Jacobian is `jac` at dof `dof` (hinge/slide limits and friction loss
+/// touch one dof), or for a ball joint's limit ([`RowKind::LimitBall`])
+/// the lanes' `Efc::jac3` on dofs `dof..dof + 3`.
 /// In a world a row is present or absent (masked) at each step; absent
 /// rows carry zero force and are ignored by the solver.
 #[derive(Clone, Debug)]
@@ -128,11 +139,13 @@ pub struct RowC<R: Real> {
     pub id: usize,
     /// the dof the row acts on
     pub dof: usize,
-    /// the row's Jacobian entry at `dof` (+1 friction, +1 lower, -1 upper)
+    /// the row's Jacobian entry at `dof` (+1 friction, +1 lower, -1 upper;
+    /// unused for a ball limit)
     pub jac: R,
-    /// the qpos coordinate of a limit row
+    /// the qpos coordinate of a limit row (a ball limit: its quaternion's
+    /// first)
     pub qposadr: usize,
-    /// the range bound of a limit row
+    /// the range bound of a limit row (a ball limit: `max(range)`)
     pub bound: R,
     /// efc_margin (limit rows; 0 for friction)
     pub margin: R,
@@ -323,8 +336,31 @@ impl<R: Real> Consts<R> {
                     qpos0: sp(if one { m.qpos0[q] } else { 0.0 }),
                     qpos0_zero: !one || m.qpos0[q] == 0.0,
                     stiffness: sp(m.jnt_stiffness[j]),
-                    has_stiffness: springs && one && m.jnt_stiffness[j] != 0.0,
+                    has_stiffness: springs && m.jnt_stiffness[j] != 0.0,
                     qpos_spring: sp(if one { m.qpos_spring[q] } else { 0.0 }),
+                    spring_pos: match m.jnt_type[j] {
+                        JointType::Free => {
+                            v3([m.qpos_spring[q], m.qpos_spring[q + 1], m.qpos_spring[q + 2]])
+                        }
+                        _ => [sp(0.0); 3],
+                    },
+                    spring_quat: {
+                        let a = match m.jnt_type[j] {
+                            JointType::Free => q + 3,
+                            JointType::Ball => q,
+                            _ => usize::MAX,
+                        };
+                        if a == usize::MAX {
+                            v4([1.0, 0.0, 0.0, 0.0])
+                        } else {
+                            v4([
+                                m.qpos_spring[a],
+                                m.qpos_spring[a + 1],
+                                m.qpos_spring[a + 2],
+                                m.qpos_spring[a + 3],
+                            ])
+                        }
+                    },
                 }
             })
             .collect();
@@ -496,6 +532,23 @@ impl<R: Real> Consts<R> {
                     continue;
                 }
                 let (q, d) = (m.jnt_qposadr[j], m.jnt_dofadr[j]);
+                if m.jnt_type[j] == JointType::Ball {
+                    // one row: the rotation angle against max(range)
+                    let [lo, hi] = m.jnt_range[j];
+                    rows.push(row(
+                        RowKind::LimitBall,
+                        j,
+                        d,
+                        1.0,
+                        q,
+                        lo.max(hi),
+                        m.jnt_margin[j],
+                        0.0,
+                        m.jnt_solref[j],
+                        m.jnt_solimp[j],
+                    ));
+                    continue;
+                }
                 for (kind, bound, jac) in [
                     (RowKind::LimitLower, m.jnt_range[j][0], 1.0),
                     (RowKind::LimitUpper, m.jnt_range[j][1], -1.0),

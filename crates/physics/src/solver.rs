@@ -32,7 +32,7 @@
 //! of `ls_iterations` on noise before this (none in `f64`), and a block
 //! runs as long as its slowest lane.
 
-use crate::constraint::state;
+use crate::constraint::{j_add, j_dot, j_hess, state};
 use crate::consts::{Consts, RowKind, MINVAL};
 use crate::data::Block;
 use crate::real::{Mask, Real};
@@ -231,8 +231,8 @@ fn update_constraint<R: Real>(
         let row = &c.rows[r];
         let pm = e.present[r] & mask;
         if pm.any() {
-            let f = R::blend(pm, row.jac * e.force[r], z);
-            b.qfrc_constraint[row.dof] += f;
+            let f = R::blend(pm, e.force[r], z);
+            j_add(row, &e.jac3[r], f, &mut b.qfrc_constraint);
         }
     }
     // Gauss: 0.5 (Ma - qfrc_smooth)' (qacc - qacc_smooth)
@@ -273,7 +273,7 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
         let row = &c.rows[r];
         let on = pm & b.efc.state[r].eq_mask(quad);
         let d = R::blend(on, b.efc.D[r], z);
-        sv.H[c.m_adr[row.dof]] += row.jac * d * row.jac;
+        j_hess(c, row, &b.efc.jac3[r], d, &mut sv.H);
     }
     // lanes outside `mask` keep a valid (if unused) factor
     factor_i_range(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
@@ -439,7 +439,7 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
         mul_m_range(c, &b.qM, &sv.search, &mut sv.Mv, dd0, dd1);
         for &r in isl.rows {
             let row = &c.rows[r];
-            sv.Jv[r] = row.jac * sv.search[row.dof];
+            sv.Jv[r] = j_dot(row, &b.efc.jac3[r], &sv.search);
         }
     }
     // PrimalPrepare
@@ -625,7 +625,7 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
         mul_m_range(c, &b.qM, &b.qacc, &mut sv.Ma, d0, d1);
         for &r in isl.rows {
             let row = &c.rows[r];
-            sv.Jaref[r] = row.jac * b.qacc[row.dof] - b.efc.aref[r];
+            sv.Jaref[r] = j_dot(row, &b.efc.jac3[r], &b.qacc) - b.efc.aref[r];
         }
     }
     update_constraint(c, b, isl, on);
@@ -762,7 +762,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     // warm start: the better of qacc_warmstart and qacc_smooth
     if c.warmstart {
         let mut cost_w = constraint_cost(c, b, |r| {
-            c.rows[r].jac * b.qacc_warmstart[c.rows[r].dof] - b.efc.aref[r]
+            j_dot(&c.rows[r], &b.efc.jac3[r], &b.qacc_warmstart) - b.efc.aref[r]
         });
         {
             let sv = &mut b.solver;
@@ -774,7 +774,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 * (b.qacc_warmstart[i] - b.qacc_smooth[i]);
         }
         let cost_s = constraint_cost(c, b, |r| {
-            c.rows[r].jac * b.qacc_smooth[c.rows[r].dof] - b.efc.aref[r]
+            j_dot(&c.rows[r], &b.efc.jac3[r], &b.qacc_smooth) - b.efc.aref[r]
         });
         let use_smooth = cost_w.gt_mask(cost_s) | !any;
         for i in 0..nv {
@@ -828,7 +828,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 if pm.none() {
                     continue;
                 }
-                let jar = row.jac * b.qacc_smooth[row.dof] - b.efc.aref[r];
+                let jar = j_dot(row, &b.efc.jac3[r], &b.qacc_smooth) - b.efc.aref[r];
                 let (_, st, _) =
                     row_update(row.kind, jar, b.efc.D[r], b.efc.R[r], row.frictionloss);
                 b.efc.state[r] = R::blend(pm, st, z);

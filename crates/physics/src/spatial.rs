@@ -194,6 +194,82 @@ pub fn inert_com<R: Real>(inert: [R; 3], mat: &[R; 9], dif: [R; 3], mass: R) -> 
     ]
 }
 
+/// Normalises a 3-vector as mju_normalize3 does: `(v / |v|, |v|)`, or
+/// `((1, 0, 0), |v|)` where `|v| < mjMINVAL`.
+#[inline(always)]
+pub fn normalize3<R: Real>(v: [R; 3]) -> ([R; 3], R) {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let tiny = n.lt_mask(R::splat(crate::consts::MINVAL));
+    // the reciprocal of a lane that takes the default is not used (and
+    // kept finite)
+    let inv = R::splat(1.0) / R::blend(tiny, R::splat(1.0), n);
+    (
+        [
+            R::blend(tiny, R::splat(1.0), v[0] * inv),
+            R::blend(tiny, R::default(), v[1] * inv),
+            R::blend(tiny, R::default(), v[2] * inv),
+        ],
+        n,
+    )
+}
+
+/// `atan2(y, x)` for `y >= 0` (a result in `[0, pi]`), lane by lane with
+/// the four arithmetic operations and `sqrt` only (the same bits in every
+/// lane type and on every instruction set; within a few ulp of the
+/// correctly rounded value). Reduction: `|x|` against `y` to an argument
+/// `t` in `[0, 1]`, `t > tan(pi/8)` to `(t - 1) / (t + 1)` (plus `pi/4`),
+/// then one half-angle step `u / (1 + sqrt(1 + u^2))` to `|v| <= 0.199`,
+/// where 13 terms of the Taylor series of `atan` are exact to f64.
+#[inline(always)]
+pub fn atan2_pos<R: Real>(y: R, x: R) -> R {
+    use core::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let sp = R::splat;
+    let one = sp(1.0);
+    let z = R::default();
+    let ax = x.abs();
+    let num = y.min(ax);
+    let den = y.max(ax);
+    // atan2(0, 0) = 0
+    let t = num / R::blend(den.eq_mask(z), one, den);
+    let big = t.gt_mask(sp(0.414_213_562_373_095_03));
+    let u = R::blend(big, (t - one) / (t + one), t);
+    let v = u / (one + (one + u * u).sqrt());
+    let w = v * v;
+    // Σ_{k=0..12} (-1)^k w^k / (2k + 1) = c_0 - w (c_1 - w (c_2 - ...))
+    let mut p = sp(1.0 / 25.0);
+    for k in (0..12).rev() {
+        p = sp(1.0 / (2 * k + 1) as f64) - w * p;
+    }
+    let r = sp(2.0) * (v * p);
+    let r = R::blend(big, sp(FRAC_PI_4) + r, r);
+    let r = R::blend(y.gt_mask(ax), sp(FRAC_PI_2) - r, r);
+    R::blend(x.lt_mask(z), sp(PI) - r, r)
+}
+
+/// mju_quat2Vel with `dt = 1`: the rotation vector `axis * angle` of a
+/// unit quaternion, with the angle in `(-pi, pi]` (the vector part
+/// normalised by [`normalize3`]: `(1, 0, 0)` when it is below mjMINVAL).
+#[inline(always)]
+pub fn quat2vel<R: Real>(q: [R; 4]) -> [R; 3] {
+    use core::f64::consts::PI;
+    let (axis, sin_a_2) = normalize3([q[1], q[2], q[3]]);
+    let speed = R::splat(2.0) * atan2_pos(sin_a_2, q[0]);
+    let speed = R::blend(
+        speed.gt_mask(R::splat(PI)),
+        speed - R::splat(2.0 * PI),
+        speed,
+    );
+    scl3(axis, speed)
+}
+
+/// mju_subQuat: the rotation vector `v` with `qb * quat(v) = qa`
+/// (`quat2vel(conj(qb) * qa)`).
+#[inline(always)]
+pub fn sub_quat<R: Real>(qa: [R; 4], qb: [R; 4]) -> [R; 3] {
+    let neg = [qb[0], -qb[1], -qb[2], -qb[3]];
+    quat2vel(quat_mul(neg, qa))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -241,5 +317,108 @@ mod tests {
         // momentum of a pure rotation about x: linear part m (w x (-d))
         let f = mul_inert_vec(&i, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(f, [12.0, 0.0, 0.0, 0.0, -6.0, 0.0]);
+    }
+
+    /// ulps between two f64 values of the same sign
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn atan2_pos_is_within_a_few_ulp_of_libm() {
+        use crate::real::F64x8;
+        // a deterministic spread over (y, x), y >= 0: all octants' edges,
+        // tiny and huge ratios
+        let mut worst = 0u64;
+        let mut cases = vec![(0.0, 1.0), (0.0, -1.0), (1.0, 0.0), (1.0, 1.0), (1.0, -1.0)];
+        let mut s = 12345u64;
+        for _ in 0..20000 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let a = (s >> 11) as f64 / (1u64 << 53) as f64;
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let b = (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            let e = ((s >> 3) % 40) as i32 - 20;
+            cases.push((a * 2f64.powi(e), b));
+            cases.push((a.sin().abs(), a.cos() * b.signum()));
+        }
+        for &(y, x) in &cases {
+            let got = atan2_pos(y, x);
+            let want = y.atan2(x);
+            if want == 0.0 {
+                assert_eq!(got, 0.0, "atan2({y}, {x})");
+                continue;
+            }
+            worst = worst.max(ulps(got, want));
+            // lanes: the same bits
+            let l = atan2_pos(F64x8::splat(y), F64x8::splat(x));
+            assert_eq!(l.lane(3).to_bits(), got.to_bits());
+        }
+        assert!(worst <= 4, "worst {worst} ulp");
+        // f32: within a few f32 ulp of the f64 value
+        for &(y, x) in &cases {
+            let got = atan2_pos(y as f32, x as f32) as f64;
+            let want = (y as f32 as f64).atan2(x as f32 as f64);
+            assert!(
+                (got - want).abs() <= 4.0 * f32::EPSILON as f64 * want.abs().max(1e-30),
+                "atan2({y}, {x}): {got} vs {want}"
+            );
+        }
+    }
+
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn quat2vel_edge_cases() {
+        use std::f64::consts::PI;
+        // identity: zero rotation, mju_normalize3's default axis inside
+        assert_eq!(quat2vel([1.0f64, 0.0, 0.0, 0.0]), [0.0; 3]);
+        // -identity is the same rotation
+        let r = quat2vel([-1.0f64, 0.0, 0.0, 0.0]);
+        assert!(r.iter().all(|x| x.abs() < 1e-300), "{r:?}");
+        // a turn of t about n, t < pi: t n
+        let n = {
+            let v = [0.3f64, -0.5, 0.8];
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            v.map(|x| x / l)
+        };
+        for t in [1e-9, 0.3, 1.0, 2.5, PI - 1e-7] {
+            let q = axis_angle_quat(n, t);
+            let r = quat2vel(q);
+            for k in 0..3 {
+                assert!((r[k] - t * n[k]).abs() < 4e-16 * t.max(1.0), "t {t}: {r:?}");
+            }
+            // -q: the same rotation vector (angle kept in (-pi, pi])
+            let r2 = quat2vel(q.map(|x| -x));
+            for k in 0..3 {
+                assert!((r2[k] - r[k]).abs() < 4e-15, "t {t}: {r2:?} vs {r:?}");
+            }
+        }
+        // just beyond pi (w < 0): the short way round, 2 pi - t about -n
+        let t = PI + 1e-6;
+        let r = quat2vel(axis_angle_quat(n, t));
+        for k in 0..3 {
+            assert!((r[k] + (2.0 * PI - t) * n[k]).abs() < 1e-12, "{r:?}");
+        }
+        // exactly half a turn: +pi about n (MuJoCo keeps speed = pi)
+        let r = quat2vel([0.0, n[0], n[1], n[2]]);
+        for k in 0..3 {
+            assert!((r[k] - PI * n[k]).abs() < 1e-15, "{r:?}");
+        }
+        // sub_quat: qb * quat(sub_quat(qa, qb)) = qa
+        let qa = normalize4([0.6f64, -0.2, 0.7, 0.1]);
+        let qb = normalize4([0.9f64, 0.3, -0.1, 0.2]);
+        let v = sub_quat(qa, qb);
+        let (dir, ang) = normalize3(v);
+        let back = quat_mul(qb, axis_angle_quat(dir, ang));
+        for k in 0..4 {
+            assert!((back[k] - qa[k]).abs() < 1e-15, "{back:?} vs {qa:?}");
+        }
+        // normalize3 below mjMINVAL: (1, 0, 0) and the norm
+        let (d, l) = normalize3([1e-16f64, 0.0, 0.0]);
+        assert_eq!((d, l), ([1.0, 0.0, 0.0], 1e-16));
     }
 }

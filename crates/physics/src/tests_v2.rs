@@ -9,12 +9,13 @@ use crate::testing::{fixture_v2, from_fixture_v2};
 
 /// The contact-free format-2 fixtures with the README's "converged vs
 /// default" figures (qpos, qvel, qacc).
-pub(crate) const V2: [(&str, [f64; 3]); 5] = [
+pub(crate) const V2: [(&str, [f64; 3]); 6] = [
     ("limits_arm", [3.3e-11, 5.0e-10, 9.9e-07]),
     ("inverted_pendulum", [3.4e-09, 1.4e-07, 2.3e-07]),
     ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
     ("reacher", [0.0, 9.9e-17, 1.9e-16]),
     ("ball_chain", [0.0, 0.0, 0.0]),
+    ("ball_limits", [0.0, 0.0, 0.0]),
 ];
 
 fn run<R: Real>(name: &str) -> ReportV2 {
@@ -79,7 +80,7 @@ fn f32_one_step_within_float32_bounds() {
 
 #[test]
 fn lanes_match_scalars_bitwise_under_the_solver() {
-    for name in ["limits_arm", "inverted_double_pendulum"] {
+    for name in ["limits_arm", "inverted_double_pendulum", "ball_limits"] {
         assert_eq!(run::<f64>(name), run::<F64x8>(name), "{name}");
         assert_eq!(run::<f32>(name), run::<F32x16>(name), "{name}");
     }
@@ -120,7 +121,7 @@ fn batch_run(name: &str, n: usize, steps: usize, threads: usize) -> Vec<Vec<u64>
 
 #[test]
 fn threads_and_batching_do_not_change_a_world_under_the_solver() {
-    for name in ["limits_arm", "reacher"] {
+    for name in ["limits_arm", "reacher", "ball_limits"] {
         let a = batch_run(name, 37, 20, 1);
         let b = batch_run(name, 37, 20, 2);
         assert_eq!(a, b, "{name}: 1 vs 2 threads");
@@ -133,29 +134,31 @@ fn threads_and_batching_do_not_change_a_world_under_the_solver() {
 #[test]
 fn a_diverging_world_under_the_solver_is_flagged_and_isolated() {
     use crate::data::Data;
-    let f = fixture_v2("limits_arm");
-    let m = from_fixture_v2(&f);
-    let fx = FixtureV2::parse(&f.to_string()).unwrap();
-    let mk = |bad: bool| {
-        let mut d = Data::<F32x16>::new(&m, 20).unwrap();
-        for w in 0..20 {
-            let c = &fx.cases[w % 6];
-            let mut v = c.qvel[w].clone();
-            if bad && w == 5 {
-                v[1] = f64::NAN;
+    for name in ["limits_arm", "ball_limits"] {
+        let f = fixture_v2(name);
+        let m = from_fixture_v2(&f);
+        let fx = FixtureV2::parse(&f.to_string()).unwrap();
+        let mk = |bad: bool| {
+            let mut d = Data::<F32x16>::new(&m, 20).unwrap();
+            for w in 0..20 {
+                let c = &fx.cases[w % 6];
+                let mut v = c.qvel[w].clone();
+                if bad && w == 5 {
+                    v[1] = f64::NAN;
+                }
+                d.set_world(w, &c.qpos[w], &v);
+                d.set_ctrl(w, &c.ctrl[w]);
             }
-            d.set_world(w, &c.qpos[w], &v);
-            d.set_ctrl(w, &c.ctrl[w]);
+            let rep = crate::step_batch(&m, &mut d, 30);
+            (d, rep)
+        };
+        let (clean, _) = mk(false);
+        let (dirty, rep) = mk(true);
+        assert_eq!(rep.newly_diverged, vec![5], "{name}");
+        for w in (0..20).filter(|&w| w != 5) {
+            assert_eq!(clean.qpos(w), dirty.qpos(w), "{name} world {w}");
+            assert_eq!(clean.qvel(w), dirty.qvel(w), "{name} world {w}");
         }
-        let rep = crate::step_batch(&m, &mut d, 30);
-        (d, rep)
-    };
-    let (clean, _) = mk(false);
-    let (dirty, rep) = mk(true);
-    assert_eq!(rep.newly_diverged, vec![5]);
-    for w in (0..20).filter(|&w| w != 5) {
-        assert_eq!(clean.qpos(w), dirty.qpos(w), "world {w}");
-        assert_eq!(clean.qvel(w), dirty.qvel(w), "world {w}");
     }
 }
 
