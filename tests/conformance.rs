@@ -271,12 +271,13 @@ use horde_physics::conformance_v2::{replay_v2, FixtureV2};
 
 /// The contact-free format-2 fixtures with the README's "converged vs
 /// default" figures (qpos, qvel, qacc).
-const V2: [(&str, [f64; 3]); 5] = [
+const V2: [(&str, [f64; 3]); 6] = [
     ("limits_arm", [3.3e-11, 5.0e-10, 9.9e-07]),
     ("inverted_pendulum", [3.4e-09, 1.4e-07, 2.3e-07]),
     ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
     ("reacher", [0.0, 9.9e-17, 1.9e-16]),
     ("ball_chain", [0.0, 0.0, 0.0]),
+    ("ball_limits", [1.2e-16, 4.2e-15, 2.8e-16]),
 ];
 
 fn fixture_v2_path(name: &str) -> PathBuf {

@@ -49,6 +49,7 @@ const CONVERGED: &[(&str, [f64; 3])] = &[
     ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
     ("reacher", [0.0, 9.9e-17, 1.9e-16]),
     ("ball_chain", [0.0, 0.0, 0.0]),
+    ("ball_limits", [1.2e-16, 4.2e-15, 2.8e-16]),
     ("half_cheetah", [5.9e-16, 3.9e-15, 3.5e-16]),
     ("hopper", [1.1e-17, 1.3e-16, 1.0e-15]),
     ("walker2d_v5", [1.3e-16, 2.0e-15, 7.8e-15]),

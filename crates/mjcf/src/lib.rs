@@ -75,7 +75,10 @@
 //!   hinge ranges, refs, springrefs and ball ranges converted from degrees
 //!   when `angle="degree"`; `limited="auto"` means `range[0] < range[1]`
 //!   (with `autolimits="false"`, a range needs an explicit `limited`); a
-//!   limited ball joint's range must start at 0; `damping`, `armature`,
+//!   limited ball joint's range must start at 0 (its limit is the rotation
+//!   angle `range[1]`); `stiffness` on every joint type (a ball or free
+//!   joint's spring pulls towards its `qpos0`: `qpos_spring = qpos0`, as
+//!   MuJoCo compiles it); `damping`, `armature`,
 //!   `frictionloss`, `solreffriction`, `solimpfriction` apply to every dof
 //!   of the joint; `margin` is `jnt_margin` (a limit row becomes active
 //!   within that distance of the limit). A free joint only in a child of the

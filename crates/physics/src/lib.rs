@@ -1,7 +1,8 @@
 //! Batched MuJoCo-compatible rigid-body dynamics: MuJoCo's `mj_step`
 //! (Euler or RK4) for kinematic trees of hinge, slide, ball and free
-//! joints with joint limits and dof friction loss solved by MuJoCo's
-//! Newton solver (no contacts yet), written once generically over the
+//! joints with joint springs (every joint type), joint limits (hinge,
+//! slide and ball) and dof friction loss solved by MuJoCo's Newton solver
+//! (no contacts yet), written once generically over the
 //! number type ([`Real`]) and run on `f64`, `f32` or SIMD lanes of many
 //! worlds at once.
 //!

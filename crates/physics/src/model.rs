@@ -296,10 +296,15 @@ pub struct Model {
     pub jnt_pos: Vec<[f64; 3]>,
     /// jnt_axis: joint axis in the body frame (unit).
     pub jnt_axis: Vec<[f64; 3]>,
-    /// jnt_stiffness: joint stiffness (spring force `-stiffness*(q - qpos_spring)`).
+    /// jnt_stiffness: joint stiffness (spring force `-stiffness*(q -
+    /// qpos_spring)` on a hinge/slide; on a ball joint the torque
+    /// `-stiffness * subQuat(q, q_spring)`, the rotation vector from the
+    /// spring orientation to the joint's; on a free joint both, for its
+    /// position and its orientation).
     pub jnt_stiffness: Vec<f64>,
-    /// jnt_limited: whether the joint has limits (a limit constraint row on
-    /// each side that is within `jnt_margin`).
+    /// jnt_limited: whether the joint has limits (a hinge/slide: a limit
+    /// constraint row on each side that is within `jnt_margin`; a ball
+    /// joint: one row on its rotation angle; never a free joint).
     pub jnt_limited: Vec<bool>,
     /// jnt_range: joint limits `[lo, hi]` (in radians for hinges; for a
     /// ball joint the largest rotation angle is `max(lo, hi)`).
@@ -319,7 +324,8 @@ pub struct Model {
     // ---- generalized coordinates (nq) ----
     /// qpos0: reference configuration (`qpos` of a fresh `Data`).
     pub qpos0: Vec<f64>,
-    /// qpos_spring: spring reference configuration (`springref`).
+    /// qpos_spring: spring reference configuration (`springref` for a
+    /// hinge/slide; `qpos0` for ball and free joints).
     pub qpos_spring: Vec<f64>,
 
     // ---- dofs (nv) ----

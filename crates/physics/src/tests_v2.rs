@@ -15,7 +15,7 @@ pub(crate) const V2: [(&str, [f64; 3]); 6] = [
     ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
     ("reacher", [0.0, 9.9e-17, 1.9e-16]),
     ("ball_chain", [0.0, 0.0, 0.0]),
-    ("ball_limits", [0.0, 0.0, 0.0]),
+    ("ball_limits", [1.2e-16, 4.2e-15, 2.8e-16]),
 ];
 
 fn run<R: Real>(name: &str) -> ReportV2 {
@@ -215,4 +215,58 @@ fn rk4_qacc_is_the_weighted_acceleration_and_warmstart_the_last_stage() {
         assert!((d.qacc(0)[k] - fd).abs() <= 1e-9 * fd.abs().max(1.0));
         assert!((d.qacc_warmstart(0)[k] - c.qacc_warmstart[11][k]).abs() <= 1e-9);
     }
+}
+
+#[test]
+fn ball_limits_and_springs_at_round_off() {
+    // ball_limits.json: two limited ball joints (margin, solreflimit,
+    // solimplimit with power 3), a ball spring and a free body's spring;
+    // MuJoCo's default solve there is converged (1e-16 / 4e-15 / 3e-16),
+    // so a faithful implementation lands at round-off
+    let f = fixture_v2("ball_limits");
+    let fx = FixtureV2::parse(&f.to_string()).unwrap();
+    // the trajectories hit the ball limits: rows in most steps, up to 3
+    let steps_with_rows = fx
+        .cases
+        .iter()
+        .flat_map(|c| &c.nefc)
+        .filter(|&&n| n > 0)
+        .count();
+    assert!(
+        steps_with_rows * 10 >= 8 * fx.cases.len() * fx.nsteps,
+        "{steps_with_rows}"
+    );
+    let ball_rows = fx
+        .snapshots
+        .iter()
+        .flat_map(|s| &s.efc_id)
+        .filter(|&&id| id < 2)
+        .count();
+    assert!(ball_rows >= 20, "{ball_rows}");
+    let r = run::<F64x8>("ball_limits");
+    let (o, t, s) = (&r.one_step, &r.trajectory.max_scaled_error_50, &r.snapshots);
+    assert!(
+        o.qpos <= 1e-14 && o.qvel <= 1e-13 && o.qacc <= 1e-13,
+        "{o:?}"
+    );
+    assert!(
+        t.qpos <= 1e-13 && t.qvel <= 1e-13 && t.qacc <= 1e-13,
+        "{t:?}"
+    );
+    assert_eq!(
+        (
+            s.count,
+            s.nefc_mismatch,
+            s.efc_id_mismatch,
+            s.efc_state_mismatch
+        ),
+        (18, 0, 0, 0),
+        "{s:?}"
+    );
+    assert!(
+        s.max_efc_force_error <= 1e-13 && s.max_qfrc_constraint_error <= 1e-13,
+        "{s:?}"
+    );
+    let o = run::<F32x16>("ball_limits").one_step;
+    assert!(o.qpos <= 1e-6 && o.qvel <= 1e-5 && o.qacc <= 1e-4, "{o:?}");
 }
