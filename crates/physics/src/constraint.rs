@@ -224,16 +224,18 @@ pub fn j_dot<R: Real>(row: &RowC<R>, j3: &[R; 3], x: &[R]) -> R {
     }
 }
 
-/// `out += J' f` for row `row` (`f` already masked to its lanes).
+/// `out += J' f` for row `row` in the lanes of `pm` (`J' f` blended with
+/// zero, so lanes outside `pm` add `+0`).
 #[inline(always)]
-pub fn j_add<R: Real>(row: &RowC<R>, j3: &[R; 3], f: R, out: &mut [R]) {
+pub fn j_add<R: Real>(row: &RowC<R>, j3: &[R; 3], pm: R::Mask, f: R, out: &mut [R]) {
+    let z = R::default();
     if row.kind == RowKind::LimitBall {
         let d = row.dof;
         for k in 0..3 {
-            out[d + k] += j3[k] * f;
+            out[d + k] += R::blend(pm, j3[k] * f, z);
         }
     } else {
-        out[row.dof] += row.jac * f;
+        out[row.dof] += R::blend(pm, row.jac * f, z);
     }
 }
 

@@ -231,8 +231,7 @@ fn update_constraint<R: Real>(
         let row = &c.rows[r];
         let pm = e.present[r] & mask;
         if pm.any() {
-            let f = R::blend(pm, e.force[r], z);
-            j_add(row, &e.jac3[r], f, &mut b.qfrc_constraint);
+            j_add(row, &e.jac3[r], pm, e.force[r], &mut b.qfrc_constraint);
         }
     }
     // Gauss: 0.5 (Ma - qfrc_smooth)' (qacc - qacc_smooth)
