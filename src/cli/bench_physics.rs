@@ -4,7 +4,9 @@
 use anyhow::Context;
 use horde_env::timing::process_cpu_seconds;
 use horde_physics::count::flops_per_step;
-use horde_physics::{simd, step_batch_with, Block, Data, F32x16, F64x8, Mask, Model, Real};
+use horde_physics::{
+    simd, step_batch_with, Block, Data, F32x16, F64x8, JointType, Mask, Model, Real,
+};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
@@ -116,6 +118,25 @@ const CTRL_PERIOD: usize = 64;
 /// from any directory.
 const CARTPOLE_XML: &str = include_str!("../../assets/models/cartpole.xml");
 
+/// Renormalises the quaternions of ball and free joints in `qpos`
+/// (mj_normalizeQuat).
+fn normalize_quats(m: &Model, qpos: &mut [f64]) {
+    for (j, t) in m.jnt_type.iter().enumerate() {
+        let a = match t {
+            JointType::Free => m.jnt_qposadr[j] + 3,
+            JointType::Ball => m.jnt_qposadr[j],
+            _ => continue,
+        };
+        let q = &mut qpos[a..a + 4];
+        let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-15 {
+            q.iter_mut().for_each(|x| *x /= norm);
+        } else {
+            q.copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+        }
+    }
+}
+
 /// Bytes one world of `m` takes in lanes of `R` (mjData's per-world arrays:
 /// generous upper bounds from nq/nv/nbody/nu, the dense mass matrix and its
 /// factor included, plus the control table).
@@ -171,21 +192,39 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
     let nu = m.nu;
     let nblock = d.blocks.len();
     let period = CTRL_PERIOD.min(args.steps.max(args.warmup).max(1));
-    // table[block][t][actuator], uniform in 1.5 x ctrlrange (or [-1.5, 1.5])
     let root = horde_rng::Key::from_seed(args.seed);
+    let (state_root, ctrl_root) = root.split();
+    // initial states as bench_mujoco.py draws them: qpos0 + U(-0.1, 0.1) on
+    // every qpos coordinate (quaternions renormalised), qvel N(0, 0.1)
+    let mut qpos = vec![0.0; m.nq];
+    let mut qvel = vec![0.0; m.nv];
+    for w in 0..n {
+        let key = state_root.fold_in(w as u64);
+        for (i, q) in qpos.iter_mut().enumerate() {
+            *q = m.qpos0[i] + key.uniform_range(i as u64, -0.1, 0.1);
+        }
+        for (i, v) in qvel.iter_mut().enumerate() {
+            *v = 0.1 * key.normal((m.nq + i) as u64);
+        }
+        normalize_quats(m, &mut qpos);
+        d.set_world(w, &qpos, &qvel);
+    }
+    // table[block][t][actuator]: uniform in ctrlrange as bench_mujoco.py
+    // draws them ([-1, 1] for an actuator without ctrlrange), a new draw
+    // every step
     let table: Vec<Vec<R>> = (0..nblock)
         .map(|bi| {
             let keys: Vec<horde_rng::Key> = (0..R::LANES)
-                .map(|l| root.fold_in((bi * R::LANES + l) as u64))
+                .map(|l| ctrl_root.fold_in((bi * R::LANES + l) as u64))
                 .collect();
             (0..period * nu)
                 .map(|k| {
                     let a = k % nu;
                     let (lo, hi) = if m.actuator_ctrllimited[a] {
                         let [lo, hi] = m.actuator_ctrlrange[a];
-                        (1.5 * lo, 1.5 * hi)
+                        (lo, hi)
                     } else {
-                        (-1.5, 1.5)
+                        (-1.0, 1.0)
                     };
                     R::from_f64_lanes(|l| keys[l].uniform_range(k as u64, lo, hi))
                 })
@@ -315,8 +354,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         threads: pool.current_num_threads(),
         flops_per_step: flops,
         controls: format!(
-            "uniform in 1.5 x ctrlrange from horde_rng keys (seed {}, one per world), \
-             {CTRL_PERIOD} steps per world generated before timing and cycled",
+            "as ../shared/reference/bench_mujoco.py draws them, from horde_rng keys (seed {}, one \
+             per world): initial qpos0 + U(-0.1, 0.1) per qpos coordinate (quaternions \
+             renormalised) and qvel N(0, 0.1); controls uniform in ctrlrange ([-1, 1] without \
+             one), a new draw every step, {CTRL_PERIOD} steps per world generated before timing \
+             and cycled",
             args.seed
         ),
         rows,
