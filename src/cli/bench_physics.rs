@@ -4,6 +4,7 @@
 use anyhow::Context;
 use horde_env::timing::process_cpu_seconds;
 use horde_physics::count::flops_per_step;
+use horde_physics::spatial::normalize4;
 use horde_physics::{
     simd, step_batch_with, Block, Data, F32x16, F64x8, JointType, Mask, Model, Real,
 };
@@ -118,8 +119,8 @@ const CTRL_PERIOD: usize = 64;
 /// from any directory.
 const CARTPOLE_XML: &str = include_str!("../../assets/models/cartpole.xml");
 
-/// Renormalises the quaternions of ball and free joints in `qpos`
-/// (mj_normalizeQuat).
+/// Renormalises the quaternions of ball and free joints in `qpos` as
+/// mj_normalizeQuat does (the engine's `normalize4`, mju_normalize4's rule).
 fn normalize_quats(m: &Model, qpos: &mut [f64]) {
     for (j, t) in m.jnt_type.iter().enumerate() {
         let a = match t {
@@ -127,13 +128,8 @@ fn normalize_quats(m: &Model, qpos: &mut [f64]) {
             JointType::Ball => m.jnt_qposadr[j],
             _ => continue,
         };
-        let q = &mut qpos[a..a + 4];
-        let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm > 1e-15 {
-            q.iter_mut().for_each(|x| *x /= norm);
-        } else {
-            q.copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
-        }
+        let q = normalize4([qpos[a], qpos[a + 1], qpos[a + 2], qpos[a + 3]]);
+        qpos[a..a + 4].copy_from_slice(&q);
     }
 }
 
