@@ -202,6 +202,12 @@ pub fn failures_v2(r: &ReportV2, tol: [f64; 3], f32: bool) -> Vec<String> {
             s.nefc_mismatch, s.ncon_mismatch
         ));
     }
+    if !f32 && s.contact_unmatched > 0 {
+        out.push(format!(
+            "{} MuJoCo contacts without a contact of the same geom pair",
+            s.contact_unmatched
+        ));
+    }
     out
 }
 
@@ -228,6 +234,15 @@ fn print_table_v2(args: &Args, r: &ReportV2, tol: [f64; 3]) {
     outln!(
         "snapshots: {} (nefc mismatch {}, ncon mismatch {}, row ids mismatch {}, state mismatch {})",
         s.count, s.nefc_mismatch, s.ncon_mismatch, s.efc_id_mismatch, s.efc_state_mismatch
+    );
+    outln!(
+        "  contacts by geom pair: unmatched {}  dist {:.3e}  pos {:.3e}  normal {:.3e}  tangents {:.3e}  geom frames {:.3e}",
+        s.contact_unmatched,
+        s.max_contact_dist_error,
+        s.max_contact_pos_error,
+        s.max_contact_normal_error,
+        s.max_contact_tangent_error,
+        s.max_geom_frame_error
     );
     outln!(
         "  efc_force {:.3e}  qacc {:.3e}  qacc_smooth {:.3e}  efc_pos {:.3e}  efc_D {:.3e}  efc_R {:.3e}  efc_aref {:.3e}  qfrc_constraint {:.3e}",

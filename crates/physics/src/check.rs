@@ -38,45 +38,6 @@ fn check_solimp(s: &[f64; 5], what: &str) -> Result<(), PhysicsError> {
 }
 
 impl Model {
-    /// The first pair of geoms (by id) that MuJoCo's collision filters
-    /// would let touch: contype/conaffinity compatible, different bodies
-    /// of different weld groups, not parent and child (unless the
-    /// filterparent flag is disabled), and not both in the world; with the
-    /// contact flag or the whole constraint solver disabled, none.
-    pub fn first_collidable_pair(&self) -> Option<(usize, usize)> {
-        use crate::model::disable;
-        let m = self;
-        if m.opt.disabled(disable::CONTACT) || m.opt.disabled(disable::CONSTRAINT) {
-            return None;
-        }
-        let filterparent = !m.opt.disabled(disable::FILTERPARENT);
-        for g1 in 0..m.ngeom {
-            for g2 in g1 + 1..m.ngeom {
-                let (c1, a1) = (m.geom_contype[g1], m.geom_conaffinity[g1]);
-                let (c2, a2) = (m.geom_contype[g2], m.geom_conaffinity[g2]);
-                if c1 & a2 == 0 && c2 & a1 == 0 {
-                    continue;
-                }
-                let (b1, b2) = (m.geom_bodyid[g1], m.geom_bodyid[g2]);
-                let (w1, w2) = (m.body_weldid[b1], m.body_weldid[b2]);
-                if w1 == w2 {
-                    continue;
-                }
-                let (p1, p2) = (
-                    m.body_weldid[m.body_parentid[w1]],
-                    m.body_weldid[m.body_parentid[w2]],
-                );
-                if filterparent && w1 != 0 && w2 != 0 && (w1 == p2 || w2 == p1) {
-                    continue;
-                }
-                return Some((g1, g2));
-            }
-        }
-        None
-    }
-}
-
-impl Model {
     /// Checks that the engine can simulate this model faithfully: array
     /// sizes agree with `nq`/`nv`/`nu`/`nbody`/`njnt`/`ngeom`, bodies are
     /// numbered parents first, joints and dofs are numbered body by body,
@@ -300,11 +261,28 @@ impl Model {
                 )));
             }
         }
-        if let Some((g1, g2)) = m.first_collidable_pair() {
-            return Err(PhysicsError::Unsupported(format!(
-                "geoms {g1} ({:?}) and {g2} ({:?}) can collide (contype/conaffinity): contacts are not simulated by this engine yet",
-                m.geom_name[g1], m.geom_name[g2]
-            )));
+        for (g1, g2) in crate::collision::candidate_pairs(m) {
+            if let Some(why) = crate::collision::unsupported_pair(m, g1, g2) {
+                return Err(PhysicsError::Unsupported(format!(
+                    "geoms {g1} ({:?}, {}) and {g2} ({:?}, {}) can collide: {why}",
+                    m.geom_name[g1],
+                    m.geom_type[g1].as_str(),
+                    m.geom_name[g2],
+                    m.geom_type[g2].as_str()
+                )));
+            }
+        }
+        if m.opt.cone == crate::model::Cone::Elliptic
+            && !crate::collision::candidate_pairs(m).is_empty()
+        {
+            return Err(PhysicsError::Unsupported(
+                "elliptic friction cones are not simulated yet (cone=\"pyramidal\" is)".into(),
+            ));
+        }
+        for g in 0..m.ngeom {
+            if !matches!(m.geom_condim[g], 1 | 3 | 4 | 6) {
+                return Err(invalid(format!("geom {g} has condim {}", m.geom_condim[g])));
+            }
         }
         for a in 0..m.nu {
             if m.actuator_trnid[a] >= m.njnt {

@@ -50,6 +50,24 @@ pub struct Snapshot {
     pub efc_state: Vec<i64>,
     pub qfrc_constraint: Vec<f64>,
     pub qacc: Vec<f64>,
+    #[serde(default)]
+    pub contacts: Vec<ContactV2>,
+    #[serde(default)]
+    pub geom_xpos: Vec<[f64; 3]>,
+    #[serde(default)]
+    pub geom_xmat: Vec<[f64; 9]>,
+}
+
+/// One `mjContact` of a snapshot (the fields horde compares).
+#[allow(missing_docs)]
+#[derive(Clone, Debug, Deserialize)]
+pub struct ContactV2 {
+    pub geom: [usize; 2],
+    pub dist: f64,
+    pub pos: [f64; 3],
+    pub frame: [f64; 9],
+    pub dim: usize,
+    pub efc_address: i64,
 }
 
 /// The fixture's `option` section (what horde checks against the model).
@@ -124,6 +142,20 @@ pub struct SnapReport {
     pub efc_state_mismatch: usize,
     /// largest scaled error of qfrc_constraint
     pub max_qfrc_constraint_error: f64,
+    /// MuJoCo contacts without a contact of the same geom pair here (in
+    /// snapshots with matching ncon)
+    pub contact_unmatched: usize,
+    /// largest error of contact.dist (contacts matched by geom pair, the
+    /// nearest point)
+    pub max_contact_dist_error: f64,
+    /// largest error of contact.pos
+    pub max_contact_pos_error: f64,
+    /// largest error of the contact normal (contact.frame[0..3])
+    pub max_contact_normal_error: f64,
+    /// largest error of the contact frame's tangents (contact.frame[3..9])
+    pub max_contact_tangent_error: f64,
+    /// largest error of geom_xpos and geom_xmat
+    pub max_geom_frame_error: f64,
 }
 
 /// Solver iterations per world and step over the one-step replay.
@@ -393,9 +425,78 @@ pub fn replay_v2<R: Real>(m: &Model, f: &FixtureV2) -> Result<ReportV2, Conforma
         }
         forward_batch(m, &mut d);
         for (k, s) in f.snapshots.iter().enumerate() {
-            let rows = d.efc_rows(k);
-            if s.ncon != 0 {
+            let mut rows = d.efc_rows(k);
+            let cons = d.contacts(k);
+            if !s.geom_xpos.is_empty() {
+                let gx = d.geom_xpos(k);
+                let gm = d.geom_xmat(k);
+                for (g, (wp, wm)) in s.geom_xpos.iter().zip(&s.geom_xmat).enumerate() {
+                    upd(&mut sr.max_geom_frame_error, &gx[g], wp, 1.0);
+                    upd(&mut sr.max_geom_frame_error, &gm[g], wm, 1.0);
+                }
+            }
+            if cons.len() != s.ncon {
                 sr.ncon_mismatch += 1;
+            } else if s.ncon > 0 {
+                // match contacts by geom pair (the nearest point among
+                // those of the pair), then list the rows in MuJoCo's order
+                let mut used = vec![false; cons.len()];
+                let mut order: Vec<Option<usize>> = Vec::new();
+                for wc in &s.contacts {
+                    let best = cons
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, c)| !used[*i] && c.geom == wc.geom)
+                        .map(|(i, c)| {
+                            let d2: f64 = (0..3).map(|j| (c.pos[j] - wc.pos[j]).powi(2)).sum();
+                            (i, d2)
+                        })
+                        .min_by(|a, b| a.1.total_cmp(&b.1));
+                    let Some((i, _)) = best else {
+                        sr.contact_unmatched += 1;
+                        order.push(None);
+                        continue;
+                    };
+                    used[i] = true;
+                    order.push(Some(i));
+                    let c = &cons[i];
+                    upd(&mut sr.max_contact_dist_error, &[c.dist], &[wc.dist], 1.0);
+                    upd(&mut sr.max_contact_pos_error, &c.pos, &wc.pos, 1.0);
+                    upd(
+                        &mut sr.max_contact_normal_error,
+                        &c.frame[..3],
+                        &wc.frame[..3],
+                        1.0,
+                    );
+                    upd(
+                        &mut sr.max_contact_tangent_error,
+                        &c.frame[3..],
+                        &wc.frame[3..],
+                        1.0,
+                    );
+                }
+                // rows: the non-contact rows in order, then each matched
+                // contact's rows with MuJoCo's contact index as efc_id
+                let mut re: Vec<EfcRow> = rows
+                    .iter()
+                    .filter(|r| r.contact.is_none())
+                    .cloned()
+                    .collect();
+                let mut tail: Vec<(i64, Vec<EfcRow>)> = Vec::new();
+                for (wi, (wc, o)) in s.contacts.iter().zip(&order).enumerate() {
+                    if let Some(i) = *o {
+                        let mut rs: Vec<EfcRow> = rows
+                            .iter()
+                            .filter(|r| r.contact == Some(i))
+                            .cloned()
+                            .collect();
+                        rs.iter_mut().for_each(|r| r.efc_id = wi);
+                        tail.push((wc.efc_address, rs));
+                    }
+                }
+                tail.sort_by_key(|t| t.0);
+                re.extend(tail.into_iter().flat_map(|t| t.1));
+                rows = re;
             }
             let sc = scale_of(&s.qacc);
             upd(&mut sr.max_qacc_error, &d.qacc(k), &s.qacc, sc);
@@ -495,9 +596,12 @@ pub fn replay_v2<R: Real>(m: &Model, f: &FixtureV2) -> Result<ReportV2, Conforma
 /// One present constraint row of a world, as MuJoCo lists it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EfcRow {
+    /// the world's contact (index into [`Data::contacts`]) a contact row
+    /// belongs to
+    pub contact: Option<usize>,
     /// efc_type (`"friction_dof"`, `"limit_joint"`)
     pub efc_type: &'static str,
-    /// efc_id
+    /// efc_id (a contact row: the world's contact index)
     pub efc_id: usize,
     /// efc_pos
     pub pos: f64,
@@ -513,6 +617,23 @@ pub struct EfcRow {
     pub state: f64,
 }
 
+/// One contact of a world (MuJoCo's `mjContact` fields).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactOut {
+    /// contact.geom
+    pub geom: [usize; 2],
+    /// contact.dist
+    pub dist: f64,
+    /// contact.pos
+    pub pos: [f64; 3],
+    /// contact.frame (normal first)
+    pub frame: [f64; 9],
+    /// contact.dim
+    pub dim: usize,
+    /// whether it has constraint rows (`dist < includemargin`)
+    pub rows: bool,
+}
+
 impl<R: Real> Data<R> {
     /// The constraint rows present in world `w` after the last forward
     /// pass, in MuJoCo's order (its `efc_*` arrays).
@@ -520,20 +641,57 @@ impl<R: Real> Data<R> {
         let (b, l) = self.locate(w);
         let blk = &self.blocks[b];
         let e = &blk.efc;
+        let on = |m: R::Mask| (m.bits() >> l) & 1 != 0;
+        // a slot's index among the world's present contacts
+        let mut index = vec![usize::MAX; self.consts.contacts.len()];
+        let mut n = 0;
+        for (sl, i) in index.iter_mut().enumerate() {
+            if on(blk.contact.present[sl]) {
+                *i = n;
+                n += 1;
+            }
+        }
         self.consts
             .rows
             .iter()
             .enumerate()
-            .filter(|(r, _)| (e.present[*r].bits() >> l) & 1 != 0)
+            .filter(|(r, _)| on(e.present[*r]))
             .map(|(r, row)| EfcRow {
+                contact: row.kind.is_contact().then(|| index[row.contact]),
                 efc_type: row.kind.efc_type(),
-                efc_id: row.id,
+                efc_id: if row.kind.is_contact() {
+                    index[row.contact]
+                } else {
+                    row.id
+                },
                 pos: e.pos[r].lane(l).into(),
                 d: e.D[r].lane(l).into(),
                 r: e.R[r].lane(l).into(),
                 aref: e.aref[r].lane(l).into(),
                 force: e.force[r].lane(l).into(),
                 state: e.state[r].lane(l).into(),
+            })
+            .collect()
+    }
+
+    /// The contacts of world `w` after the last forward pass (MuJoCo's
+    /// `d->contact`, in slot order: pair by pair).
+    pub fn contacts(&self, w: usize) -> Vec<ContactOut> {
+        let (b, l) = self.locate(w);
+        let blk = &self.blocks[b];
+        let cn = &blk.contact;
+        self.consts
+            .contacts
+            .iter()
+            .enumerate()
+            .filter(|(s, _)| (cn.present[*s].bits() >> l) & 1 != 0)
+            .map(|(s, cc)| ContactOut {
+                geom: cc.geom,
+                dist: cn.dist[s].lane(l).into(),
+                pos: cn.pos[s].map(|x| x.lane(l).into()),
+                frame: cn.frame[s].map(|x| x.lane(l).into()),
+                dim: cc.dim,
+                rows: (blk.efc.present[cc.row0].bits() >> l) & 1 != 0,
             })
             .collect()
     }

@@ -64,6 +64,9 @@ pub struct Efc<R: Real> {
     /// per row, the Jacobian of a ball joint's limit on the joint's 3
     /// dofs (minus the unit rotation axis; unused for other rows)
     pub jac3: Vec<[R; 3]>,
+    /// efc_J of the contact rows: row `r`'s entries on its `RowC::chain`
+    /// start at `RowC::jadr` (0 in lanes where the row is absent)
+    pub jc: Vec<R>,
 }
 
 impl<R: Real> Efc<R> {
@@ -83,6 +86,7 @@ impl<R: Real> Efc<R> {
             state: vec![z; n],
             any: R::Mask::NONE,
             jac3: vec![[z; 3]; n],
+            jc: vec![z; c.njc],
         }
     }
 }
@@ -138,9 +142,10 @@ fn impedance<R: Real>(row: &crate::consts::RowC<R>, pos: R, margin: R) -> R {
     R::blend(x.le_mask(z), s[0], imp)
 }
 
-/// (qpos) => (efc present, pos, imp, R, D)
+/// (qpos, geom_xpos, geom_xmat, cdof) => (contacts, efc present, pos, imp, R, D, contact efc_J)
 ///
-/// mj_makeConstraint without the Jacobian assembly (the rows' Jacobians
+/// mj_collision (the candidate pairs' contacts, [`crate::collision`]),
+/// then mj_makeConstraint without the Jacobian assembly (the rows' Jacobians
 /// are the constants of `Consts::rows`, except a ball limit's, see
 /// [`ball_angle_jac`]), then mj_diagApprox and mj_makeImpedance: a limit
 /// row is present where the distance to its bound is below its margin
@@ -149,6 +154,9 @@ fn impedance<R: Real>(row: &crate::consts::RowC<R>, pos: R, margin: R) -> R {
 /// (1 - imp) diagApprox / imp)`, `D = 1 / R`.
 #[inline(always)]
 pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    if !c.pairs.is_empty() {
+        crate::collision::collision(c, b);
+    }
     let z = R::default();
     let one = R::splat(1.0);
     let minval = R::splat(MINVAL);
@@ -156,6 +164,7 @@ pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     e.any = R::Mask::NONE;
     for (r, row) in c.rows.iter().enumerate() {
         let (pos, present) = match row.kind {
+            RowKind::ContactFrictionless | RowKind::ContactPyramidal => continue,
             RowKind::FrictionDof => (z, R::Mask::ALL),
             RowKind::LimitLower => {
                 let d = b.qpos[row.qposadr] - row.bound;
@@ -183,6 +192,82 @@ pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         e.R[r] = rr;
         e.D[r] = R::blend(present, one / rr, z);
     }
+    make_contact_rows(c, b);
+}
+
+/// (contacts, cdof, subtree_com) => (the contact rows' present, pos, efc_J, imp, R, D)
+///
+/// mj_instantiateContact, mj_diagApprox and mj_makeImpedance for the
+/// contact slots: a contact's rows are present where it exists and `dist
+/// < includemargin`; its Jacobian difference `J(body 2) - J(body 1)` at
+/// `contact.pos` (translation, and rotation for condim 4 and 6) turned
+/// into the contact frame, then the pyramid's edges `J_n +- mu_k J_k`
+/// (condim 1: `J_n` alone). All rows of a contact share `pos = dist` and
+/// the impedance; pyramidal rows all get MuJoCo's `R = 2 mu^2 R_0` with
+/// `mu = friction[0] sqrt(R_1 / R_0)`, `R_1 = R_0 / impratio`.
+#[inline(always)]
+fn make_contact_rows<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
+    let one = R::splat(1.0);
+    let two = R::splat(2.0);
+    let minval = R::splat(MINVAL);
+    for (s, cc) in c.contacts.iter().enumerate() {
+        let dist = b.contact.dist[s];
+        let on = b.contact.present[s] & dist.lt_mask(cc.includemargin);
+        let fr = b.contact.frame[s];
+        let off = crate::spatial::sub3(b.contact.pos[s], b.subtree_com[c.body[cc.body].root]);
+        let e = &mut b.efc;
+        let dot = |a: &[R], v: [R; 3]| a[0] * v[0] + a[1] * v[1] + a[2] * v[2];
+        for (k, &d) in cc.chain.iter().enumerate() {
+            let cd = &b.cdof[d];
+            let ang = [cd[0], cd[1], cd[2]];
+            let t = crate::spatial::cross3(ang, off);
+            let jp = [
+                (cd[3] + t[0]) * cc.sign,
+                (cd[4] + t[1]) * cc.sign,
+                (cd[5] + t[2]) * cc.sign,
+            ];
+            let jn = dot(&fr[0..3], jp);
+            if cc.dim == 1 {
+                let row = &c.rows[cc.row0];
+                e.jc[row.jadr + k] = R::blend(on, jn, z);
+                continue;
+            }
+            let jr = [ang[0] * cc.sign, ang[1] * cc.sign, ang[2] * cc.sign];
+            for j in 0..cc.dim - 1 {
+                let jt = if j < 2 {
+                    dot(&fr[3 * (j + 1)..3 * (j + 2)], jp)
+                } else {
+                    dot(&fr[3 * (j - 2)..3 * (j - 1)], jr)
+                };
+                let f = R::splat(cc.friction[j]);
+                let rp = &c.rows[cc.row0 + 2 * j];
+                let rm = &c.rows[cc.row0 + 2 * j + 1];
+                e.jc[rp.jadr + k] = R::blend(on, jn + f * jt, z);
+                e.jc[rm.jadr + k] = R::blend(on, jn + -f * jt, z);
+            }
+        }
+        let row0 = &c.rows[cc.row0];
+        let imp = impedance(row0, dist, row0.margin);
+        let r0 = (one - imp) * row0.diag_a / imp;
+        let r0 = R::blend(minval.ge_mask(r0), minval, r0);
+        let rr = if cc.dim == 1 {
+            r0
+        } else {
+            let r1 = r0 / cc.impratio;
+            let mu = cc.mu0 * (r1 / r0).sqrt();
+            two * mu * mu * r0
+        };
+        let d = R::blend(on, one / rr, z);
+        e.any |= on;
+        for r in cc.row0..cc.row0 + cc.nrow {
+            e.present[r] = on;
+            e.pos[r] = dist;
+            e.imp[r] = imp;
+            e.R[r] = rr;
+            e.D[r] = d;
+        }
+    }
 }
 
 /// (qvel, efc pos, imp) => (efc vel, aref)
@@ -193,7 +278,7 @@ pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 pub fn reference_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let e = &mut b.efc;
     for (r, row) in c.rows.iter().enumerate() {
-        let vel = j_dot(row, &e.jac3[r], &b.qvel);
+        let vel = j_dot(row, e, r, &b.qvel);
         e.vel[r] = vel;
         e.aref[r] = -row.b * vel - row.k * e.imp[r] * (e.pos[r] - row.margin);
     }
@@ -213,48 +298,77 @@ pub fn ball_angle_jac<R: Real>(qpos: &[R], adr: usize) -> (R, [R; 3]) {
     (angle, [-axis[0], -axis[1], -axis[2]])
 }
 
-/// `J x` for row `row` (its per-lane Jacobian `j3` for a ball limit).
+/// `J x` for row `r` (`row`; a ball limit's Jacobian is `e.jac3[r]`, a
+/// contact row's `e.jc` on its chain).
 #[inline(always)]
-pub fn j_dot<R: Real>(row: &RowC<R>, j3: &[R; 3], x: &[R]) -> R {
-    if row.kind == RowKind::LimitBall {
-        let d = row.dof;
-        j3[0] * x[d] + j3[1] * x[d + 1] + j3[2] * x[d + 2]
-    } else {
-        row.jac * x[row.dof]
+pub fn j_dot<R: Real>(row: &RowC<R>, e: &Efc<R>, r: usize, x: &[R]) -> R {
+    match row.kind {
+        RowKind::LimitBall => {
+            let (j3, d) = (&e.jac3[r], row.dof);
+            j3[0] * x[d] + j3[1] * x[d + 1] + j3[2] * x[d + 2]
+        }
+        RowKind::ContactFrictionless | RowKind::ContactPyramidal => {
+            let j = &e.jc[row.jadr..row.jadr + row.chain.len()];
+            let mut s = R::default();
+            for (k, &d) in row.chain.iter().enumerate() {
+                s += j[k] * x[d];
+            }
+            s
+        }
+        _ => row.jac * x[row.dof],
     }
 }
 
-/// `out += J' f` for row `row` in the lanes of `pm` (`J' f` blended with
+/// `out += J' f` for row `r` in the lanes of `pm` (`J' f` blended with
 /// zero, so lanes outside `pm` add `+0`).
 #[inline(always)]
-pub fn j_add<R: Real>(row: &RowC<R>, j3: &[R; 3], pm: R::Mask, f: R, out: &mut [R]) {
+pub fn j_add<R: Real>(row: &RowC<R>, e: &Efc<R>, r: usize, pm: R::Mask, f: R, out: &mut [R]) {
     let z = R::default();
-    if row.kind == RowKind::LimitBall {
-        let d = row.dof;
-        for k in 0..3 {
-            out[d + k] += R::blend(pm, j3[k] * f, z);
+    match row.kind {
+        RowKind::LimitBall => {
+            let (j3, d) = (&e.jac3[r], row.dof);
+            for k in 0..3 {
+                out[d + k] += R::blend(pm, j3[k] * f, z);
+            }
         }
-    } else {
-        out[row.dof] += R::blend(pm, row.jac * f, z);
+        RowKind::ContactFrictionless | RowKind::ContactPyramidal => {
+            let j = &e.jc[row.jadr..row.jadr + row.chain.len()];
+            for (k, &d) in row.chain.iter().enumerate() {
+                out[d] += R::blend(pm, j[k] * f, z);
+            }
+        }
+        _ => out[row.dof] += R::blend(pm, row.jac * f, z),
     }
 }
 
-/// `H += J' d J` for row `row`, `H` in `qM`'s sparse layout (a ball
+/// `H += J' d J` for row `r`, `H` in `qM`'s sparse layout (a ball
 /// joint's dofs are a chain, `dof + i`'s parent is `dof + i - 1`, so its
 /// 3x3 block lies inside that sparsity: entry `(dof + i, dof + k)`, `k <=
-/// i`, at `m_adr[dof + i] + i - k`).
+/// i`, at `m_adr[dof + i] + i - k`; a contact row's chain likewise, entry
+/// `(chain[i], chain[k])` at `m_adr[chain[i]] + i - k`).
 #[inline(always)]
-pub fn j_hess<R: Real>(c: &Consts<R>, row: &RowC<R>, j3: &[R; 3], d: R, h: &mut [R]) {
-    if row.kind == RowKind::LimitBall {
-        let dof = row.dof;
-        for i in 0..3 {
-            let adr = c.m_adr[dof + i];
-            for k in 0..=i {
-                h[adr + i - k] += j3[i] * d * j3[k];
+pub fn j_hess<R: Real>(c: &Consts<R>, row: &RowC<R>, e: &Efc<R>, r: usize, d: R, h: &mut [R]) {
+    match row.kind {
+        RowKind::LimitBall => {
+            let (j3, dof) = (&e.jac3[r], row.dof);
+            for i in 0..3 {
+                let adr = c.m_adr[dof + i];
+                for k in 0..=i {
+                    h[adr + i - k] += j3[i] * d * j3[k];
+                }
             }
         }
-    } else {
-        h[c.m_adr[row.dof]] += row.jac * d * row.jac;
+        RowKind::ContactFrictionless | RowKind::ContactPyramidal => {
+            let j = &e.jc[row.jadr..row.jadr + row.chain.len()];
+            for (i, &di) in row.chain.iter().enumerate() {
+                let adr = c.m_adr[di];
+                let jd = j[i] * d;
+                for k in 0..=i {
+                    h[adr + i - k] += jd * j[k];
+                }
+            }
+        }
+        _ => h[c.m_adr[row.dof]] += row.jac * d * row.jac,
     }
 }
 

@@ -112,6 +112,13 @@ pub enum RowKind {
     /// `max(range)`; a Jacobian on the joint's 3 dofs that depends on the
     /// state (minus the unit rotation axis, per lane in `Efc::jac3`).
     LimitBall,
+    /// `mjCNSTR_CONTACT_FRICTIONLESS`: the normal row of a condim-1
+    /// contact (one-sided, like a limit). Its Jacobian lives per lane in
+    /// `Efc::jc` on the dofs `RowC::chain`.
+    ContactFrictionless,
+    /// `mjCNSTR_CONTACT_PYRAMIDAL`: one edge of a pyramidal friction cone
+    /// (`J_normal +- mu_k J_k`; one-sided, like a limit).
+    ContactPyramidal,
 }
 
 impl RowKind {
@@ -120,7 +127,17 @@ impl RowKind {
         match self {
             RowKind::FrictionDof => "friction_dof",
             RowKind::LimitLower | RowKind::LimitUpper | RowKind::LimitBall => "limit_joint",
+            RowKind::ContactFrictionless => "contact_frictionless",
+            RowKind::ContactPyramidal => "contact_pyramidal",
         }
+    }
+
+    /// Whether the row belongs to a contact (its Jacobian is per lane).
+    pub fn is_contact(self) -> bool {
+        matches!(
+            self,
+            RowKind::ContactFrictionless | RowKind::ContactPyramidal
+        )
     }
 }
 
@@ -166,8 +183,17 @@ pub struct RowC<R: Real> {
     pub imp_flat: R,
     /// solimp[4], the sigmoid's power (1 = linear)
     pub power: f64,
-    /// `diagApprox`: dof_invweight0 of the row's dof
+    /// `diagApprox`: dof_invweight0 of the row's dof (a contact row: see
+    /// [`ContactC`], which computes its `R`)
     pub diag_a: R,
+    /// contact rows: the contact slot ([`Consts::contacts`]) the row
+    /// belongs to (unused otherwise)
+    pub contact: usize,
+    /// contact rows: the dofs the Jacobian may touch (ascending, each the
+    /// parent of the next, so that `J' D J` lies in qM's sparsity)
+    pub chain: Vec<usize>,
+    /// contact rows: where the row's Jacobian starts in `Efc::jc`
+    pub jadr: usize,
 }
 
 /// A constraint tree: a subtree of the world with dofs, the unit of
@@ -270,6 +296,14 @@ pub struct Consts<R: Real> {
     pub dof_invweight0: Vec<f64>,
     /// stat.meaninertia, f64
     pub meaninertia: f64,
+    /// geoms (ngeom), for their frames
+    pub geom: Vec<crate::collision::GeomC<R>>,
+    /// candidate geom pairs ([`crate::collision`])
+    pub pairs: Vec<crate::collision::PairC<R>>,
+    /// contact slots, pair by pair
+    pub contacts: Vec<crate::collision::ContactC<R>>,
+    /// number of per-lane Jacobian entries of the contact rows (`Efc::jc`)
+    pub njc: usize,
 }
 
 impl<R: Real> Consts<R> {
@@ -445,6 +479,18 @@ impl<R: Real> Consts<R> {
             solver_scale: sp(1.0),
             dof_invweight0: vec![0.0; m.nv],
             meaninertia: 1.0,
+            geom: (0..m.ngeom)
+                .map(|g| crate::collision::GeomC {
+                    body: m.geom_bodyid[g],
+                    pos: v3(m.geom_pos[g]),
+                    pos_zero: m.geom_pos[g] == [0.0; 3],
+                    quat: v4(m.geom_quat[g]),
+                    quat_identity: m.geom_quat[g] == [1.0, 0.0, 0.0, 0.0],
+                })
+                .collect(),
+            pairs: Vec::new(),
+            contacts: Vec::new(),
+            njc: 0,
         }
     }
 
@@ -506,6 +552,9 @@ impl<R: Real> Consts<R> {
                 imp_flat: sp(0.5 * (solimp[0] + solimp[1])),
                 power: solimp[4],
                 diag_a: sp(sc.dof_invweight0[dof]),
+                contact: 0,
+                chain: Vec::new(),
+                jadr: 0,
             }
         };
         if !opt.disabled(disable::FRICTIONLOSS) {
@@ -568,6 +617,7 @@ impl<R: Real> Consts<R> {
                 }
             }
         }
+        self.add_contacts(m, sc, &mut rows, &dof_tree_body);
         // trees with rows, in order of their first dof
         let mut trees: Vec<TreeC> = Vec::new();
         let mut tree_of_root: std::collections::BTreeMap<usize, usize> = Default::default();
@@ -596,6 +646,185 @@ impl<R: Real> Consts<R> {
         self.rows = rows;
         self.trees = trees;
     }
+}
+
+impl<R: Real> Consts<R> {
+    /// The candidate pairs, their contact slots and the slots' rows
+    /// (mj_collision's pairs, mj_contactParam's mixing, mj_instantiateContact's
+    /// rows, the constant parts of mj_diagApprox and mj_makeImpedance).
+    fn add_contacts(
+        &mut self,
+        m: &Model,
+        sc: &SetConst,
+        rows: &mut Vec<RowC<R>>,
+        dof_tree_body: &[usize],
+    ) {
+        use crate::collision::{
+            body_chain, candidate_pairs, type_order, ContactC, PairC, PairKind,
+        };
+        let sp = R::splat;
+        let opt = &m.opt;
+        for (ga, gb) in candidate_pairs(m) {
+            let (g1, g2) = if type_order(m.geom_type[ga]) > type_order(m.geom_type[gb]) {
+                (gb, ga)
+            } else {
+                (ga, gb)
+            };
+            let Some(kind) = PairKind::of(m.geom_type[g1], m.geom_type[g2]) else {
+                continue; // refused by check_supported
+            };
+            let margin = m.geom_margin[g1] + m.geom_margin[g2];
+            let gap = m.geom_gap[g1] + m.geom_gap[g2];
+            let (b1, b2) = (m.geom_bodyid[g1], m.geom_bodyid[g2]);
+            let (c1, c2) = (body_chain(m, b1), body_chain(m, b2));
+            let (chain, sign, body) = if c2.len() >= c1.len() {
+                (c2[c1.len()..].to_vec(), 1.0, b2)
+            } else {
+                (c1[c2.len()..].to_vec(), -1.0, b1)
+            };
+            if chain.is_empty() {
+                continue; // no dof moves the pair apart: MuJoCo drops it
+            }
+            let (condim, friction, solref, solimp) = contact_param(m, g1, g2);
+            let pair = self.pairs.len();
+            let contact0 = self.contacts.len();
+            self.pairs.push(PairC {
+                g1,
+                g2,
+                kind,
+                size1: m.geom_size[g1].map(sp),
+                size2: m.geom_size[g2].map(sp),
+                margin_gap: sp(margin + gap),
+                bound: sp(m.geom_rbound[g1] + m.geom_rbound[g2] + margin + gap),
+                contact0,
+            });
+            let (iw1, iw2) = (sc.body_invweight0[b1], sc.body_invweight0[b2]);
+            let tran = iw1[0] + iw2[0];
+            let rot = iw1[1] + iw2[1];
+            let (rsolref, rsolimp) =
+                solparam(solref, solimp, opt.timestep, opt.disabled(disable::REFSAFE));
+            let k = if rsolref[0] > 0.0 {
+                1.0 / (rsolimp[1] * rsolimp[1] * rsolref[0] * rsolref[0] * rsolref[1] * rsolref[1])
+                    .max(MINVAL)
+            } else {
+                -rsolref[0] / (rsolimp[1] * rsolimp[1]).max(MINVAL)
+            };
+            let bb = if rsolref[1] > 0.0 {
+                2.0 / (rsolimp[1] * rsolref[0]).max(MINVAL)
+            } else {
+                -rsolref[1] / rsolimp[1].max(MINVAL)
+            };
+            let nrow = if condim == 1 { 1 } else { 2 * (condim - 1) };
+            for _ in 0..kind.max_contacts() {
+                let slot = self.contacts.len();
+                let row0 = rows.len();
+                for r in 0..nrow {
+                    // pyramid edges of friction direction j = r / 2
+                    let j = r / 2;
+                    let diag = if condim == 1 {
+                        tran
+                    } else {
+                        let f = friction[j];
+                        tran + f * f * (if j < 2 { tran } else { rot })
+                    };
+                    rows.push(RowC {
+                        kind: if condim == 1 {
+                            RowKind::ContactFrictionless
+                        } else {
+                            RowKind::ContactPyramidal
+                        },
+                        id: slot,
+                        dof: chain[0],
+                        jac: sp(0.0),
+                        qposadr: 0,
+                        bound: sp(0.0),
+                        margin: sp(margin),
+                        frictionloss: sp(0.0),
+                        tree: dof_tree_body[chain[0]],
+                        b: sp(bb),
+                        k: sp(k),
+                        solimp: rsolimp.map(sp),
+                        imp_is_flat: rsolimp[0] == rsolimp[1] || rsolimp[2] <= MINVAL,
+                        imp_flat: sp(0.5 * (rsolimp[0] + rsolimp[1])),
+                        power: rsolimp[4],
+                        diag_a: sp(diag),
+                        contact: slot,
+                        chain: chain.clone(),
+                        jadr: self.njc,
+                    });
+                    self.njc += chain.len();
+                }
+                self.contacts.push(ContactC {
+                    pair,
+                    geom: [g1, g2],
+                    dim: condim,
+                    friction,
+                    solref,
+                    solimp,
+                    includemargin: sp(margin),
+                    chain: chain.clone(),
+                    sign: sp(sign),
+                    body,
+                    row0,
+                    nrow,
+                    tran,
+                    rot,
+                    impratio: sp(opt.impratio.max(MINVAL)),
+                    mu0: sp(friction[0]),
+                });
+            }
+        }
+    }
+}
+
+/// mj_contactParam for geoms `g1`, `g2`: condim, friction (5, at least
+/// mjMINMU), solref, solimp. The higher priority wins; equal priorities
+/// take the larger condim, solref / solimp mixed by solmix (solref's
+/// direct format by the minimum), the larger friction.
+pub fn contact_param(m: &Model, g1: usize, g2: usize) -> (usize, [f64; 5], [f64; 2], [f64; 5]) {
+    const MINMU: f64 = 1e-5;
+    let (p1, p2) = (m.geom_priority[g1], m.geom_priority[g2]);
+    let (condim, fri, solref, solimp) = if p1 != p2 {
+        let g = if p1 > p2 { g1 } else { g2 };
+        (
+            m.geom_condim[g] as usize,
+            m.geom_friction[g],
+            m.geom_solref[g],
+            m.geom_solimp[g],
+        )
+    } else {
+        let condim = m.geom_condim[g1].max(m.geom_condim[g2]) as usize;
+        let (s1, s2) = (m.geom_solmix[g1], m.geom_solmix[g2]);
+        let mix = if s1 >= MINVAL && s2 >= MINVAL {
+            s1 / (s1 + s2)
+        } else if s1 < MINVAL && s2 < MINVAL {
+            0.5
+        } else if s1 < MINVAL {
+            0.0
+        } else {
+            1.0
+        };
+        let (r1, r2) = (m.geom_solref[g1], m.geom_solref[g2]);
+        let solref = if r1[0] > 0.0 && r2[0] > 0.0 {
+            [
+                mix * r1[0] + (1.0 - mix) * r2[0],
+                mix * r1[1] + (1.0 - mix) * r2[1],
+            ]
+        } else {
+            [r1[0].min(r2[0]), r1[1].min(r2[1])]
+        };
+        let (i1, i2) = (m.geom_solimp[g1], m.geom_solimp[g2]);
+        let solimp: [f64; 5] = std::array::from_fn(|i| mix * i1[i] + (1.0 - mix) * i2[i]);
+        let (f1, f2) = (m.geom_friction[g1], m.geom_friction[g2]);
+        (
+            condim,
+            [f1[0].max(f2[0]), f1[1].max(f2[1]), f1[2].max(f2[2])],
+            solref,
+            solimp,
+        )
+    };
+    let friction = [fri[0], fri[0], fri[1], fri[2], fri[2]].map(|f| f.max(MINMU));
+    (condim, friction, solref, solimp)
 }
 
 /// getsolparam: mixed solref formats replaced by the default, the

@@ -66,6 +66,13 @@ pub struct Block<R: Real> {
     pub xanchor: Vec<[R; 3]>,
     /// xaxis: joint axes, world frame (njnt x 3)
     pub xaxis: Vec<[R; 3]>,
+    /// geom_xpos: geom positions, world frame (ngeom x 3)
+    pub geom_xpos: Vec<[R; 3]>,
+    /// geom_xmat: geom orientations, row-major (ngeom x 9)
+    pub geom_xmat: Vec<[R; 9]>,
+    /// contact: the contact slots of the model's candidate pairs, per lane
+    /// (see [`crate::collision`])
+    pub contact: crate::collision::Contacts<R>,
     /// subtree_com: centre of mass of each subtree (nbody x 3)
     pub subtree_com: Vec<[R; 3]>,
     /// cinert: body inertia in the com-based frame of its root (nbody x 10)
@@ -145,6 +152,9 @@ impl<R: Real> Block<R> {
             ximat: vec![eye; nb],
             xanchor: vec![[z; 3]; njnt],
             xaxis: vec![[z; 3]; njnt],
+            geom_xpos: vec![[z; 3]; c.geom.len()],
+            geom_xmat: vec![[z; 9]; c.geom.len()],
+            contact: crate::collision::Contacts::new(c),
             subtree_com: vec![[z; 3]; nb],
             cinert: vec![[z; 10]; nb],
             crb: vec![[z; 10]; nb],
@@ -333,6 +343,10 @@ impl<R: Real> Data<R> {
         cdof: 6,
         /// cvel of world `w` (nbody x 6)
         cvel: 6,
+        /// geom_xpos of world `w` (ngeom x 3)
+        geom_xpos: 3,
+        /// geom_xmat of world `w` (ngeom x 9)
+        geom_xmat: 9,
     }
 
     /// The full symmetric inertia matrix of world `w` (nv x nv, row-major;

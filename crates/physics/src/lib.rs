@@ -1,8 +1,10 @@
 //! Batched MuJoCo-compatible rigid-body dynamics: MuJoCo's `mj_step`
 //! (Euler or RK4) for kinematic trees of hinge, slide, ball and free
 //! joints with joint springs (every joint type), joint limits (hinge,
-//! slide and ball) and dof friction loss solved by MuJoCo's Newton solver
-//! (no contacts yet), written once generically over the
+//! slide and ball), dof friction loss and frictional contacts
+//! ([`collision`]: MuJoCo's primitives for planes, spheres and capsules,
+//! pyramidal cones) solved by MuJoCo's Newton solver, written once
+//! generically over the
 //! number type ([`Real`]) and run on `f64`, `f32` or SIMD lanes of many
 //! worlds at once.
 //!
@@ -17,7 +19,7 @@
 //!   `mj_forward` groups them: position ([`forward::fwd_position`]:
 //!   [`smooth::kinematics`], [`smooth::com_pos`], [`smooth::crb`],
 //!   [`smooth::make_m`], [`smooth::factor_m`],
-//!   [`constraint::make_constraint`]), velocity ([`forward::fwd_velocity`]:
+//!   [`constraint::make_constraint`] with [`collision::collision`]), velocity ([`forward::fwd_velocity`]:
 //!   [`smooth::com_vel`], [`passive::passive`], [`smooth::rne`],
 //!   [`constraint::reference_constraint`]), [`actuation::actuation`],
 //!   [`forward::fwd_acceleration`], [`solver::fwd_constraint`] (warm start
@@ -82,6 +84,7 @@
 pub mod actuation;
 pub mod batch;
 pub mod check;
+pub mod collision;
 pub mod conformance;
 pub mod conformance_v2;
 pub mod constraint;

@@ -365,8 +365,7 @@ pub struct Model {
     pub geom_quat: Vec<[f64; 4]>,
     /// geom_contype: contact type bitmask (two geoms can collide when
     /// `contype_a & conaffinity_b` or `contype_b & conaffinity_a` is
-    /// non-zero; contacts are not simulated yet, see
-    /// `Model::check_supported`).
+    /// non-zero; see [`crate::collision::candidate_pairs`]).
     pub geom_contype: Vec<u32>,
     /// geom_conaffinity: contact affinity bitmask.
     pub geom_conaffinity: Vec<u32>,

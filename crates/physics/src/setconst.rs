@@ -20,6 +20,10 @@ pub struct SetConst {
     /// stat.meaninertia: the mean diagonal of `M(qpos0)` (armature
     /// included); 1 for a model without dofs
     pub meaninertia: f64,
+    /// body_invweight0: per body, the mean diagonal of the translational
+    /// and the rotational blocks of `J M^-1 J'` for the Jacobian at the
+    /// body's centre of mass (0 for bodies without dofs, the world too)
+    pub body_invweight0: Vec<[f64; 2]>,
 }
 
 /// Runs the position stages at `qpos0` in f64 and derives
@@ -32,6 +36,7 @@ pub fn setconst(m: &Model) -> SetConst {
         return SetConst {
             dof_invweight0: Vec::new(),
             meaninertia: 1.0,
+            body_invweight0: vec![[0.0; 2]; m.nbody],
         };
     }
     let c = Arc::new(Consts::<f64>::smooth_only(m));
@@ -68,8 +73,39 @@ pub fn setconst(m: &Model) -> SetConst {
             _ => inv[d] = diag(d),
         }
     }
+    // body_invweight0: A = J M^-1 J' at each body's xipos
+    let mut biw = vec![[0.0; 2]; m.nbody];
+    for (i, w) in biw.iter_mut().enumerate().skip(1) {
+        if m.body_dofnum[m.body_weldid[i]] == 0 {
+            continue;
+        }
+        let chain = crate::collision::body_chain(m, i);
+        let root = m.body_rootid[i];
+        let off = crate::spatial::sub3(b.xipos[i], b.subtree_com[root]);
+        let mut diag6 = [0.0f64; 6];
+        for (r, dg) in diag6.iter_mut().enumerate() {
+            let mut row = vec![0.0; nv];
+            for &d in &chain {
+                let cd = &b.cdof[d];
+                let ang = [cd[0], cd[1], cd[2]];
+                row[d] = if r < 3 {
+                    cd[3 + r] + crate::spatial::cross3(ang, off)[r]
+                } else {
+                    ang[r - 3]
+                };
+            }
+            let mut x = row.clone();
+            solve_ld(&c, &b.qLD, &b.qLDiagInv, &mut x);
+            *dg = row.iter().zip(&x).map(|(a, b)| a * b).sum();
+        }
+        *w = [
+            (diag6[0] + diag6[1] + diag6[2]) / 3.0,
+            (diag6[3] + diag6[4] + diag6[5]) / 3.0,
+        ];
+    }
     SetConst {
         dof_invweight0: inv,
         meaninertia,
+        body_invweight0: biw,
     }
 }

@@ -9,7 +9,7 @@ use crate::model::JointType;
 use crate::real::Real;
 use crate::spatial::*;
 
-/// (qpos) => (xpos, xquat, xmat, xipos, ximat, xanchor, xaxis)
+/// (qpos) => (xpos, xquat, xmat, xipos, ximat, xanchor, xaxis, geom_xpos, geom_xmat)
 ///
 /// Forward kinematics (mj_kinematics): each body's frame from its parent's
 /// and its `body_pos`/`body_quat` offset, then its joints in order (hinge:
@@ -103,6 +103,19 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         b.xpos[i] = xpos;
         b.xquat[i] = xquat;
         b.xmat[i] = xmat;
+    }
+    for (g, gc) in c.geom.iter().enumerate() {
+        let bi = gc.body;
+        b.geom_xpos[g] = if gc.pos_zero {
+            b.xpos[bi]
+        } else {
+            add3(mat_vec3(&b.xmat[bi], gc.pos), b.xpos[bi])
+        };
+        b.geom_xmat[g] = if gc.quat_identity {
+            b.xmat[bi]
+        } else {
+            quat2mat(quat_mul(b.xquat[bi], gc.quat))
+        };
     }
 }
 

@@ -231,7 +231,7 @@ fn update_constraint<R: Real>(
         let row = &c.rows[r];
         let pm = e.present[r] & mask;
         if pm.any() {
-            j_add(row, &e.jac3[r], pm, e.force[r], &mut b.qfrc_constraint);
+            j_add(row, e, r, pm, e.force[r], &mut b.qfrc_constraint);
         }
     }
     // Gauss: 0.5 (Ma - qfrc_smooth)' (qacc - qacc_smooth)
@@ -272,7 +272,7 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
         let row = &c.rows[r];
         let on = pm & b.efc.state[r].eq_mask(quad);
         let d = R::blend(on, b.efc.D[r], z);
-        j_hess(c, row, &b.efc.jac3[r], d, &mut sv.H);
+        j_hess(c, row, &b.efc, r, d, &mut sv.H);
     }
     // lanes outside `mask` keep a valid (if unused) factor
     factor_i_range(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
@@ -438,7 +438,7 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
         mul_m_range(c, &b.qM, &sv.search, &mut sv.Mv, dd0, dd1);
         for &r in isl.rows {
             let row = &c.rows[r];
-            sv.Jv[r] = j_dot(row, &b.efc.jac3[r], &sv.search);
+            sv.Jv[r] = j_dot(row, &b.efc, r, &sv.search);
         }
     }
     // PrimalPrepare
@@ -624,7 +624,7 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
         mul_m_range(c, &b.qM, &b.qacc, &mut sv.Ma, d0, d1);
         for &r in isl.rows {
             let row = &c.rows[r];
-            sv.Jaref[r] = j_dot(row, &b.efc.jac3[r], &b.qacc) - b.efc.aref[r];
+            sv.Jaref[r] = j_dot(row, &b.efc, r, &b.qacc) - b.efc.aref[r];
         }
     }
     update_constraint(c, b, isl, on);
@@ -761,7 +761,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     // warm start: the better of qacc_warmstart and qacc_smooth
     if c.warmstart {
         let mut cost_w = constraint_cost(c, b, |r| {
-            j_dot(&c.rows[r], &b.efc.jac3[r], &b.qacc_warmstart) - b.efc.aref[r]
+            j_dot(&c.rows[r], &b.efc, r, &b.qacc_warmstart) - b.efc.aref[r]
         });
         {
             let sv = &mut b.solver;
@@ -773,7 +773,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 * (b.qacc_warmstart[i] - b.qacc_smooth[i]);
         }
         let cost_s = constraint_cost(c, b, |r| {
-            j_dot(&c.rows[r], &b.efc.jac3[r], &b.qacc_smooth) - b.efc.aref[r]
+            j_dot(&c.rows[r], &b.efc, r, &b.qacc_smooth) - b.efc.aref[r]
         });
         let use_smooth = cost_w.gt_mask(cost_s) | !any;
         for i in 0..nv {
@@ -827,7 +827,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 if pm.none() {
                     continue;
                 }
-                let jar = j_dot(row, &b.efc.jac3[r], &b.qacc_smooth) - b.efc.aref[r];
+                let jar = j_dot(row, &b.efc, r, &b.qacc_smooth) - b.efc.aref[r];
                 let (_, st, _) =
                     row_update(row.kind, jar, b.efc.D[r], b.efc.R[r], row.frictionloss);
                 b.efc.state[r] = R::blend(pm, st, z);

@@ -185,17 +185,27 @@ fn unsupported_models_are_rejected() {
     m.jnt_solimp[1][4] = 2.5;
     let e = Data::<f64>::new(&m, 4).unwrap_err();
     assert!(e.to_string().contains("power 2.5"), "{e}");
-    // a geom pair that the filters let touch: contacts are not simulated yet
+    // a geom pair that the filters let touch is simulated where horde has
+    // its primitive, refused (naming both geoms) where it has not
     let mut m = from_fixture(&fixture("cartpole"));
     m.geom_contype[0] = 1;
     m.geom_conaffinity[1] = 1;
+    m.geom_type[1] = crate::model::GeomType::Box;
     assert!(
         Data::<f32>::new(&m, 4).is_ok(),
         "parent and child never collide"
     );
     m.opt.disableflags |= crate::model::disable::FILTERPARENT;
     let e = Data::<f32>::new(&m, 4).unwrap_err().to_string();
-    assert!(e.contains("geoms 0") && e.contains("contacts"), "{e}");
+    assert!(
+        e.contains("geoms 0") && e.contains("and 1") && e.contains("sphere-box"),
+        "{e}"
+    );
+    m.geom_type[1] = crate::model::GeomType::Sphere;
+    assert!(
+        Data::<f32>::new(&m, 4).is_ok(),
+        "sphere-sphere is simulated"
+    );
     let mut m = from_fixture(&fixture("cartpole"));
     m.body_parentid[2] = 2;
     assert!(Data::<f32>::new(&m, 4).is_err());
