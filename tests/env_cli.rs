@@ -108,3 +108,144 @@ fn bad_arguments_are_clear_errors() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("num_envs"));
 }
+
+/// `horde env rollout` on every registered task: returns are sums of the
+/// task's rewards, lengths within the task's episode limit.
+#[test]
+fn rollout_reports_returns_of_every_task() {
+    // (task, episode limit, Gymnasium's mean and std of the return and of
+    // the length): Gymnasium 1.2.2's own envs under `action_space.sample()`,
+    // 1000 episodes each. horde's 400 episodes must agree within 5
+    // standard errors.
+    let cases = [
+        ("inverted_pendulum", 1000, (5.261, 3.720), (6.261, 3.720)),
+        (
+            "inverted_double_pendulum",
+            1000,
+            (47.629, 16.810),
+            (6.335, 1.805),
+        ),
+        ("reacher", 50, (-42.719, 3.960), (50.0, 0.0)),
+    ];
+    let n = 400.0f64;
+    for (task, limit, (rm, rs), (lm, ls)) in cases {
+        let a = json(&horde(&[
+            "env",
+            "rollout",
+            "--task",
+            task,
+            "--episodes",
+            "400",
+            "--num-envs",
+            "64",
+            "--threads",
+            "1",
+            "--json",
+        ]));
+        let (ret, len) = (
+            a["mean_return"].as_f64().unwrap(),
+            a["mean_length"].as_f64().unwrap(),
+        );
+        // 5 standard errors of the difference of the two means
+        let se = |s: f64| 5.0 * (s * s / n + s * s / 1000.0).sqrt();
+        assert!(
+            (ret - rm).abs() <= se(rs),
+            "{task}: return {ret} vs {rm}: {a}"
+        );
+        assert!(
+            (len - lm).abs() <= se(ls),
+            "{task}: length {len} vs {lm}: {a}"
+        );
+        assert!(a["std_return"].as_f64().unwrap() >= 0.0, "{task}: {a}");
+        assert!(a["max_length"].as_u64().unwrap() <= limit, "{task}: {a}");
+        assert_eq!(a["diverged"], 0, "{task}: {a}");
+    }
+    // inverted_pendulum's reward is 1 per surviving step: return = length - 1
+    // per terminated episode.
+    let a = json(&horde(&[
+        "env",
+        "rollout",
+        "--task",
+        "inverted_pendulum",
+        "--episodes",
+        "100",
+        "--json",
+    ]));
+    let (ret, len) = (
+        a["mean_return"].as_f64().unwrap(),
+        a["mean_length"].as_f64().unwrap(),
+    );
+    assert!((ret - (len - 1.0)).abs() < 1e-9, "{a}");
+    // A parameter changes the task and is reported.
+    let a = json(&horde(&[
+        "env",
+        "rollout",
+        "--task",
+        "inverted_double_pendulum",
+        "--task-param",
+        "healthy_reward=0",
+        "--episodes",
+        "100",
+        "--json",
+    ]));
+    assert!(a["mean_return"].as_f64().unwrap() < 0.0, "{a}");
+    assert_eq!(a["task_params"]["healthy_reward"], 0.0, "{a}");
+}
+
+#[test]
+fn bad_task_parameters_are_clear_errors() {
+    let cases = [
+        ("reacher", "reset_noise_scale=0.1", "reset_noise_scale"),
+        (
+            "inverted_pendulum",
+            "reset_noise_scale=-1",
+            "reset_noise_scale",
+        ),
+        (
+            "inverted_double_pendulum",
+            "healthy_reward=ten",
+            "healthy_reward",
+        ),
+        ("cartpole", "x=1", "no parameters"),
+        ("reacher", "novalue", "name=value"),
+    ];
+    for (task, param, needle) in cases {
+        let out = horde(&[
+            "env",
+            "rollout",
+            "--task",
+            task,
+            "--task-param",
+            param,
+            "--episodes",
+            "5",
+        ]);
+        assert!(!out.status.success(), "{task} {param}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{task} {param}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn bench_env_runs_the_gymnasium_tasks() {
+    for task in ["inverted_pendulum", "inverted_double_pendulum", "reacher"] {
+        let r = json(&horde(&[
+            "bench",
+            "env",
+            "--task",
+            task,
+            "--num-envs",
+            "16",
+            "--steps",
+            "5",
+            "--warmup",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+        ]));
+        assert_eq!(r["task"], task);
+        assert_eq!(r["rows"].as_array().unwrap().len(), 1);
+    }
+}

@@ -194,3 +194,44 @@ fn config_file_is_used_and_flags_override_it() {
     assert_eq!(v["config"]["gamma"], 0.95);
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `horde train --task inverted_pendulum` runs end to end on today's PPO
+/// (continuous actions): a tiny budget, the eval sums the task's rewards up
+/// to its episode limit (1000: the default eval_steps follows the task).
+#[test]
+fn train_runs_on_inverted_pendulum() {
+    let d = tmpdir("ip");
+    let m = d.join("m.json");
+    let out = horde(&[
+        "train",
+        "--task",
+        "inverted_pendulum",
+        "--task-param",
+        "reset_noise_scale=0.02",
+        "--num-envs",
+        "16",
+        "--num-steps",
+        "32",
+        "--total-steps",
+        "1024",
+        "--eval-envs",
+        "4",
+        "--threads",
+        "1",
+        "--json",
+        m.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
+    assert_eq!(v["config"]["task"], "inverted_pendulum", "{v}");
+    assert_eq!(v["config"]["eval_steps"], 1000, "{v}");
+    assert_eq!(v["config"]["task_params"]["reset_noise_scale"], 0.02, "{v}");
+    let s = v.to_string();
+    assert!(s.contains("eval"), "{s}");
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -1,5 +1,6 @@
 //! `horde env rollout`: roll out a policy on a batched env until a number of
-//! episodes have finished, and print episode-length statistics.
+//! episodes have finished, and print episode return and length statistics
+//! (the return: the sum of the task's rewards).
 
 use anyhow::Context;
 use horde_env::{random::uniform_actions, EnvConfig, Key, Precision};
@@ -7,16 +8,22 @@ use horde_env::{random::uniform_actions, EnvConfig, Key, Precision};
 /// The policy that picks actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Policy {
-    /// Uniform-random actions in [-1, 1) per action coordinate and step.
+    /// Uniform-random actions in the task's action space (each actuator's
+    /// `ctrlrange`; [-1, 1) for an unlimited one) per coordinate and step.
     Random,
 }
 
 /// Roll out a policy until `--episodes` episodes have finished.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task name (known tasks: cartpole).
+    /// Task name (known tasks: cartpole, inverted_pendulum,
+    /// inverted_double_pendulum, reacher).
     #[arg(long, default_value = "cartpole")]
     pub task: String,
+    /// A task parameter, `name=value` (Gymnasium's keyword arguments, e.g.
+    /// `reset_noise_scale=0.1`); repeatable.
+    #[arg(long = "task-param", value_name = "NAME=VALUE")]
+    pub task_param: Vec<String>,
     /// Policy that picks the actions.
     #[arg(long, value_enum, default_value_t = Policy::Random)]
     pub policy: Policy,
@@ -61,8 +68,12 @@ pub struct RolloutStats {
     pub max_length: u32,
     /// Control steps taken by all envs together (num_envs * batched steps).
     pub env_steps: u64,
-    /// Mean episode return.
+    /// Mean episode return (sum of the task's rewards).
     pub mean_return: f64,
+    /// Population standard deviation of the episode return.
+    pub std_return: f64,
+    /// The task's parameters.
+    pub task_params: horde_env::TaskParams,
     /// Worlds that diverged (NaN/inf) and were reset.
     pub diverged: u64,
 }
@@ -76,7 +87,9 @@ pub fn rollout(args: &Args) -> anyhow::Result<RolloutStats> {
         num_envs: args.num_envs,
         precision: args.precision,
     };
-    let mut env = horde_env::make(&args.task, &cfg).context("building the env")?;
+    let params = task_params(&args.task_param)?;
+    let mut env =
+        horde_env::make_with_params(&args.task, &params, &cfg).context("building the env")?;
     let root = Key::from_seed(args.seed);
     env.reset(root.fold_in(0));
     let policy_key = root.fold_in(1);
@@ -92,7 +105,10 @@ pub fn rollout(args: &Args) -> anyhow::Result<RolloutStats> {
     let mut steps: u64 = 0;
     while lengths.len() < args.episodes {
         match args.policy {
-            Policy::Random => uniform_actions(policy_key, steps, &mut actions),
+            Policy::Random => {
+                uniform_actions(policy_key, steps, &mut actions);
+                to_action_space(&*env, &mut actions);
+            }
         }
         let v = env.step(&actions);
         steps += 1;
@@ -104,23 +120,52 @@ pub fn rollout(args: &Args) -> anyhow::Result<RolloutStats> {
             }
         }
     }
-    let n = lengths.len() as f64;
-    let mean = lengths.iter().map(|&x| x as f64).sum::<f64>() / n;
-    let var = lengths
-        .iter()
-        .map(|&x| (x as f64 - mean).powi(2))
-        .sum::<f64>()
-        / n;
+    let lengths_f: Vec<f64> = lengths.iter().map(|&x| x as f64).collect();
+    let (mean, std) = mean_std(&lengths_f);
+    let (mean_return, std_return) = mean_std(&returns);
     Ok(RolloutStats {
         episodes: lengths.len(),
         mean_length: mean,
-        std_length: var.sqrt(),
+        std_length: std,
         min_length: lengths.iter().copied().min().unwrap_or(0),
         max_length: lengths.iter().copied().max().unwrap_or(0),
         env_steps: steps * env.num_envs() as u64,
-        mean_return: returns.iter().sum::<f64>() / n,
+        mean_return,
+        std_return,
+        task_params: env.task_params(),
         diverged: env.diverged_count(),
     })
+}
+
+/// Mean and population standard deviation.
+fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+/// The `--task-param name=value` flags as task parameters.
+pub fn task_params(flags: &[String]) -> anyhow::Result<horde_env::TaskParams> {
+    let mut params = horde_env::TaskParams::new();
+    for f in flags {
+        horde_env::task::parse_param(f, &mut params).map_err(anyhow::Error::msg)?;
+    }
+    Ok(params)
+}
+
+/// Maps uniform actions in [-1, 1) onto the env's action space: `mid +
+/// half * a` per coordinate where the bounds are finite (the identity, bit
+/// for bit, for [-1, 1]).
+fn to_action_space(env: &dyn horde_env::BatchEnv, actions: &mut [f32]) {
+    let ad = env.act_dim();
+    let (lo, hi) = (env.action_low(), env.action_high());
+    for (i, a) in actions.iter_mut().enumerate() {
+        let (l, h) = (lo[i % ad], hi[i % ad]);
+        if l.is_finite() && h.is_finite() && (l, h) != (-1.0, 1.0) {
+            *a = 0.5 * (l + h) + 0.5 * (h - l) * *a;
+        }
+    }
 }
 
 /// Runs `horde env rollout`.
@@ -132,7 +177,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         outln!(
             "{} episodes of {} ({} envs, seed {}): length mean {:.3} std {:.3} min {} max {}; \
-             {} env steps; mean return {:.3}; {} diverged",
+             {} env steps; return mean {:.3} std {:.3}; {} diverged",
             stats.episodes,
             args.task,
             args.num_envs,
@@ -143,6 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             stats.max_length,
             stats.env_steps,
             stats.mean_return,
+            stats.std_return,
             stats.diverged
         );
     }

@@ -17,6 +17,10 @@ pub struct HyperArgs {
     /// Task to train [default: cartpole].
     #[arg(long)]
     pub task: Option<String>,
+    /// A task parameter, `name=value` (Gymnasium's keyword arguments, e.g.
+    /// `reset_noise_scale=0.1`; TOML: a `[task_params]` table); repeatable.
+    #[arg(long = "task-param", value_name = "NAME=VALUE")]
+    pub task_param: Vec<String>,
     /// Parallel environments [default: 64].
     #[arg(long)]
     pub num_envs: Option<usize>,
@@ -62,7 +66,8 @@ pub struct HyperArgs {
     /// Envs of the deterministic evaluation [default: 64].
     #[arg(long)]
     pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation [default: 500].
+    /// Control steps of the deterministic evaluation [default: the task's
+    /// episode limit, 500 for cartpole].
     #[arg(long)]
     pub eval_steps: Option<usize>,
     /// Physics precision: f32 or f64 [default: f32].
@@ -88,13 +93,26 @@ impl HyperArgs {
             Some(p) => PpoConfig::from_toml_file(p)?,
             None => PpoConfig::default(),
         };
-        self.apply_flags(&mut c);
+        self.apply_flags(&mut c)?;
+        // The evaluation covers the task's whole episode unless chosen.
+        if self.eval_steps.is_none() && c.eval_steps == PpoConfig::default().eval_steps {
+            let probe = horde_env::make_with_params(
+                &c.task,
+                &c.task_params,
+                &horde_env::EnvConfig::new(1),
+            )?;
+            c.eval_steps = probe.max_episode_steps() as usize;
+        }
         c.validate()?;
         Ok(c)
     }
 
-    /// Sets every given flag in `c`.
-    pub fn apply_flags(&self, c: &mut PpoConfig) {
+    /// Sets every given flag in `c` (an error for a malformed
+    /// `--task-param`).
+    pub fn apply_flags(&self, c: &mut PpoConfig) -> Result<()> {
+        for p in &self.task_param {
+            horde_env::task::parse_param(p, &mut c.task_params).map_err(anyhow::Error::msg)?;
+        }
         macro_rules! apply {
             ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { c.$f = v; } )* };
         }
@@ -118,6 +136,7 @@ impl HyperArgs {
             eval_steps,
             precision
         );
+        Ok(())
     }
 }
 
@@ -188,9 +207,9 @@ fn resume_config(hyper: &HyperArgs, path: &std::path::Path) -> Result<PpoConfig>
         config: None,
         ..hyper.clone()
     };
-    flags.apply_flags(&mut given);
+    flags.apply_flags(&mut given)?;
     let mut with_flags = stored.clone();
-    flags.apply_flags(&mut with_flags);
+    flags.apply_flags(&mut with_flags)?;
     let from_flags: Vec<String> = with_flags
         .differences(&stored)
         .into_iter()

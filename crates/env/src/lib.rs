@@ -32,7 +32,7 @@ pub mod timing;
 mod vec_env;
 
 pub use horde_rng::Key;
-pub use task::Task;
+pub use task::{Task, TaskParams};
 pub use vec_env::VecEnv;
 
 /// The number type the physics runs in. Observations, rewards and actions
@@ -83,6 +83,9 @@ pub enum EnvError {
     /// The task name is not registered.
     #[error("unknown task {0:?} (known tasks: {known})", known = task_names().join(", "))]
     UnknownTask(String),
+    /// The task's parameters are not its own or have bad values.
+    #[error("{0}")]
+    BadParams(String),
     /// The precision name is neither `f32` nor `f64`.
     #[error("unknown precision {0:?} (expected f32 or f64)")]
     UnknownPrecision(String),
@@ -138,6 +141,10 @@ pub struct StepView<'a> {
     pub obs: &'a [f32],
     /// Reward of the step `[num_envs]`.
     pub reward: &'a [f32],
+    /// The reward's terms as the task reports them separately
+    /// (`BatchEnv::reward_terms` names them) `[num_envs * reward_terms]`:
+    /// env `i`'s are `reward_terms[i * n..(i + 1) * n]`.
+    pub reward_terms: &'a [f32],
     /// The task's failure condition holds after the step `[num_envs]`: no
     /// value bootstrap. A world that diverged (NaN/inf) also ends as
     /// terminated.
@@ -170,6 +177,15 @@ pub trait BatchEnv: Send {
     fn act_dim(&self) -> usize;
     /// Episode time limit in control steps.
     fn max_episode_steps(&self) -> u32;
+    /// Names of the reward terms reported in [`StepView::reward_terms`].
+    fn reward_terms(&self) -> &'static [&'static str];
+    /// The task's parameters, every one of them.
+    fn task_params(&self) -> TaskParams;
+    /// Lower bounds of the action space `[act_dim]` (the actuators'
+    /// `ctrlrange`; `-inf` where unlimited).
+    fn action_low(&self) -> &[f32];
+    /// Upper bounds of the action space `[act_dim]`.
+    fn action_high(&self) -> &[f32];
     /// Resets every env: env `i`'s first episode draws its initial state from
     /// `key.fold_in(i)` (JAX's `split(key, num_envs)[i]`), its episode `e >= 1`
     /// (counting from 0 here) from `key.fold_in(i).fold_in(e)` unless the step
@@ -237,6 +253,10 @@ pub struct EnvSnapshot {
     pub qpos: Vec<f64>,
     /// qvel of every world, `[padded * nv]`.
     pub qvel: Vec<f64>,
+    /// the constraint solver's warm start of every world, `[padded * nv]`
+    /// (empty in snapshots written before it was kept: restored as 0).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub qacc_warmstart: Vec<f64>,
     /// simulated time of every world.
     pub time: Vec<f64>,
     /// each env's random key.
@@ -262,10 +282,27 @@ pub fn task_names() -> &'static [&'static str] {
 /// zero envs are errors naming the offending value. The env is reset with
 /// `Key::from_seed(0)`; call [`BatchEnv::reset`] with your own key.
 pub fn make(task: &str, cfg: &EnvConfig) -> Result<Box<dyn BatchEnv>, EnvError> {
+    make_with_params(task, &TaskParams::new(), cfg)
+}
+
+/// [`make`] with task parameters (`params`: Gymnasium's keyword arguments
+/// by name; the others keep their defaults). An unknown parameter or a bad
+/// value is an error naming it.
+pub fn make_with_params(
+    task: &str,
+    params: &TaskParams,
+    cfg: &EnvConfig,
+) -> Result<Box<dyn BatchEnv>, EnvError> {
     if cfg.num_envs == 0 {
         return Err(EnvError::ZeroEnvs(cfg.num_envs));
     }
-    tasks::make(task, cfg)
+    tasks::make(task, params, cfg)
+}
+
+/// The parameters of task `task` with `params` set on top of its defaults
+/// (an error for an unknown task, parameter or bad value).
+pub fn task_params(task: &str, params: &TaskParams) -> Result<TaskParams, EnvError> {
+    tasks::params(task, params)
 }
 
 #[cfg(test)]
@@ -279,6 +316,36 @@ mod tests {
         assert!(e.to_string().contains("cartpole"), "{e}");
         let e = make("cartpole", &EnvConfig::new(0)).err().unwrap();
         assert!(e.to_string().contains("got 0"), "{e}");
+        let mut p = TaskParams::new();
+        task::parse_param("reset_noise_scale=0.1", &mut p).unwrap();
+        let e = make_with_params("cartpole", &p, &EnvConfig::new(1))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("no parameters"), "{e}");
+        let e = make_with_params("reacher", &p, &EnvConfig::new(1))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("reset_noise_scale"), "{e}");
+        for task in task_names() {
+            let env = make(task, &EnvConfig::new(3)).unwrap();
+            assert_eq!(env.task(), *task);
+            assert_eq!(env.action_low().len(), env.act_dim());
+        }
+        let mut p = TaskParams::new();
+        task::parse_param("reset_noise_scale=-1", &mut p).unwrap();
+        let e = make_with_params("inverted_pendulum", &p, &EnvConfig::new(1))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("reset_noise_scale"), "{e}");
+        let mut p = TaskParams::new();
+        task::parse_param("healthy_reward=ten", &mut p).unwrap();
+        let e = make_with_params("inverted_double_pendulum", &p, &EnvConfig::new(1))
+            .err()
+            .unwrap();
+        assert!(
+            e.to_string().contains("healthy_reward") || e.to_string().contains("ten"),
+            "{e}"
+        );
         assert!("f16".parse::<Precision>().is_err());
         assert_eq!("f64".parse::<Precision>().unwrap(), Precision::F64);
     }

@@ -1,7 +1,8 @@
 //! [`VecEnv`]: the batched env of one task on one physics lane type.
 //!
 //! # Layout
-//! The env keeps only the state of each world (`qpos`, `qvel`, `time`, block
+//! The env keeps only the state of each world (`qpos`, `qvel`,
+//! `qacc_warmstart`, `time`, block
 //! by block in the physics' lane type) plus per-env bookkeeping. Each chunk of
 //! `CHUNK_BLOCKS` blocks owns one scratch [`Block`] (all of `mjData`'s derived
 //! quantities) that it loads a block's state into, steps `FRAME_SKIP` times,
@@ -11,11 +12,10 @@
 //! with every derived quantity would be tens of MB).
 
 use crate::episode::{env_key, episode_key, EpisodeState};
-use crate::{BatchEnv, EnvError, EnvSnapshot, Key, StepView, Task};
+use crate::{BatchEnv, EnvError, EnvSnapshot, Key, StepView, Task, TaskParams};
 use horde_physics::simd::{self, Kernel};
 use horde_physics::{Block, Data, Mask, Model, Real};
 use rayon::prelude::*;
-use std::marker::PhantomData;
 
 /// SIMD blocks per parallel task: a fixed number, independent of the thread
 /// count (results do not depend on it anyway: lanes are independent).
@@ -48,6 +48,10 @@ struct Scratch<R: Real> {
     act: Vec<R>,
     /// observation of one block, `[obs_dim]` lanes
     obs: Vec<R>,
+    /// what the task kept from before the step, `[pre_dim]` lanes
+    pre: Vec<R>,
+    /// reward terms of one block, `[reward_terms]` lanes
+    terms: Vec<R>,
     /// a reset state in f64: `[nq]`, `[nv]`
     qpos: Vec<f64>,
     qvel: Vec<f64>,
@@ -60,12 +64,21 @@ struct Scratch<R: Real> {
 /// a [`BatchEnv`]; the inherent methods give tests and tools direct access
 /// to the worlds.
 pub struct VecEnv<T: Task, R: Real> {
+    task: T,
     model: Model,
+    /// the action space: `actuator_ctrlrange` where `ctrllimited`, else
+    /// infinite, `[act_dim]`
+    action_low: Vec<f32>,
+    action_high: Vec<f32>,
     num_envs: usize,
     /// `qpos` of every block, `[nblocks * nq]` (block-major)
     qpos: Vec<R>,
     /// `qvel` of every block, `[nblocks * nv]`
     qvel: Vec<R>,
+    /// `qacc_warmstart` of every block, `[nblocks * nv]`: the constraint
+    /// solver's warm start is part of each world's state, as in MuJoCo
+    /// (0 after a reset, as `mj_resetData` leaves it)
+    warm: Vec<R>,
     /// Per-env state, `num_envs` rounded up to whole blocks (as every
     /// per-env buffer): the padding envs are simulated and reset like the
     /// others but never reported.
@@ -73,18 +86,23 @@ pub struct VecEnv<T: Task, R: Real> {
     obs: Vec<f32>,
     final_obs: Vec<f32>,
     reward: Vec<f32>,
+    reward_terms: Vec<f32>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     ep_return: Vec<f32>,
     ep_length: Vec<u32>,
     scratch: Vec<Scratch<R>>,
-    _task: PhantomData<T>,
 }
 
 impl<T: Task, R: Real> VecEnv<T, R> {
-    /// Compiles the task's model and builds `num_envs` envs, reset with
-    /// `Key::from_seed(0)`.
+    /// Compiles the task's model and builds `num_envs` envs of the task
+    /// with its default parameters, reset with `Key::from_seed(0)`.
     pub fn new(num_envs: usize) -> Result<Self, EnvError> {
+        Self::with_task(T::default(), num_envs)
+    }
+
+    /// [`VecEnv::new`] for the task value `task` (its parameters).
+    pub fn with_task(task: T, num_envs: usize) -> Result<Self, EnvError> {
         if num_envs == 0 {
             return Err(EnvError::ZeroEnvs(num_envs));
         }
@@ -93,16 +111,44 @@ impl<T: Task, R: Real> VecEnv<T, R> {
                 task: T::NAME,
                 source,
             })?;
-        Self::with_model(model, num_envs)
+        Self::with_task_model(task, model, num_envs)
     }
 
-    /// Builds `num_envs` envs of task `T` on an already compiled `model`
-    /// (e.g. a variant of the task's MJCF), reset with `Key::from_seed(0)`.
+    /// Builds `num_envs` envs of task `T` (default parameters) on an
+    /// already compiled `model` (e.g. a variant of the task's MJCF), reset
+    /// with `Key::from_seed(0)`.
     pub fn with_model(model: Model, num_envs: usize) -> Result<Self, EnvError> {
+        Self::with_task_model(T::default(), model, num_envs)
+    }
+
+    /// [`VecEnv::with_model`] for the task value `task`.
+    pub fn with_task_model(task: T, model: Model, num_envs: usize) -> Result<Self, EnvError> {
         if num_envs == 0 {
             return Err(EnvError::ZeroEnvs(num_envs));
         }
-        T::check_model(&model).map_err(|msg| EnvError::ModelMismatch { task: T::NAME, msg })?;
+        task.check_model(&model)
+            .map_err(|msg| EnvError::ModelMismatch { task: T::NAME, msg })?;
+        if model.nu != T::ACT_DIM {
+            return Err(EnvError::ModelMismatch {
+                task: T::NAME,
+                msg: format!(
+                    "the task has {} actions, the model {} actuators",
+                    T::ACT_DIM,
+                    model.nu
+                ),
+            });
+        }
+        let bound = |j: usize, k: usize, inf: f32| {
+            if model.actuator_ctrllimited[j] {
+                model.actuator_ctrlrange[j][k] as f32
+            } else {
+                inf
+            }
+        };
+        let action_low = (0..model.nu)
+            .map(|j| bound(j, 0, f32::NEG_INFINITY))
+            .collect();
+        let action_high = (0..model.nu).map(|j| bound(j, 1, f32::INFINITY)).collect();
         let nblocks = num_envs.div_ceil(R::LANES);
         let padded = nblocks * R::LANES;
         let nchunks = nblocks.div_ceil(CHUNK_BLOCKS);
@@ -119,6 +165,8 @@ impl<T: Task, R: Real> VecEnv<T, R> {
                 block,
                 act: vec![R::default(); T::ACT_DIM],
                 obs: vec![R::default(); T::OBS_DIM],
+                pre: vec![R::default(); T::PRE_DIM],
+                terms: vec![R::default(); T::REWARD_TERMS.len()],
                 qpos: vec![0.0; model.nq],
                 qvel: vec![0.0; model.nv],
                 diverged: 0,
@@ -128,17 +176,22 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             num_envs,
             qpos: vec![R::default(); nblocks * model.nq],
             qvel: vec![R::default(); nblocks * model.nv],
+            warm: vec![R::default(); nblocks * model.nv],
             slots: vec![SLOT0; padded],
             obs: vec![0.0; padded * T::OBS_DIM],
             final_obs: vec![0.0; padded * T::OBS_DIM],
             reward: vec![0.0; padded],
+            // at least one per env, so that every chunk has a (maybe unused) slice
+            reward_terms: vec![0.0; padded * T::REWARD_TERMS.len().max(1)],
             terminated: vec![false; padded],
             truncated: vec![false; padded],
             ep_return: vec![0.0; padded],
             ep_length: vec![0; padded],
             scratch,
+            task,
             model,
-            _task: PhantomData,
+            action_low,
+            action_high,
         };
         env.reset(Key::from_seed(0));
         Ok(env)
@@ -147,6 +200,11 @@ impl<T: Task, R: Real> VecEnv<T, R> {
     /// The compiled model.
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// The task (its parameters).
+    pub fn task_value(&self) -> &T {
+        &self.task
     }
 
     /// The current episode of env `env` (steps taken, return so far, episode
@@ -190,13 +248,16 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         let b = &mut sc.block;
         b.qpos.copy_from_slice(&self.qpos[bi * nq..(bi + 1) * nq]);
         b.qvel.copy_from_slice(&self.qvel[bi * nv..(bi + 1) * nv]);
+        b.qacc_warmstart
+            .copy_from_slice(&self.warm[bi * nv..(bi + 1) * nv]);
         b.set_world(l, qpos, qvel);
         self.qpos[bi * nq..(bi + 1) * nq].copy_from_slice(&b.qpos);
         self.qvel[bi * nv..(bi + 1) * nv].copy_from_slice(&b.qvel);
-        if T::NEEDS_FORWARD {
+        self.warm[bi * nv..(bi + 1) * nv].copy_from_slice(&b.qacc_warmstart);
+        if T::FORWARD_AT_RESET {
             horde_physics::forward(&self.model, b);
         }
-        T::observe(b, &mut sc.obs);
+        self.task.observe(b, &mut sc.obs);
         for k in 0..od {
             self.obs[env * od + k] = to_f32(sc.obs[k].lane(l));
         }
@@ -220,6 +281,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         Ok(StepView {
             obs: &self.obs[..n * od],
             reward: &self.reward[..n],
+            reward_terms: &self.reward_terms[..n * T::REWARD_TERMS.len()],
             terminated: &self.terminated[..n],
             truncated: &self.truncated[..n],
             final_obs: &self.final_obs[..n * od],
@@ -239,14 +301,19 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         let od = T::OBS_DIM;
         let (nq, nv) = (self.model.nq, self.model.nv);
         let model = &self.model;
+        let task = &self.task;
+        let nterms = T::REWARD_TERMS.len();
         let num_envs = self.num_envs;
         (
             self.qpos.par_chunks_mut(CHUNK_BLOCKS * nq),
-            self.qvel.par_chunks_mut(CHUNK_BLOCKS * nv),
+            self.qvel
+                .par_chunks_mut(CHUNK_BLOCKS * nv)
+                .zip(self.warm.par_chunks_mut(CHUNK_BLOCKS * nv)),
             self.slots.par_chunks_mut(per),
             self.obs.par_chunks_mut(per * od),
             self.final_obs.par_chunks_mut(per * od),
             self.reward.par_chunks_mut(per),
+            self.reward_terms.par_chunks_mut(per * nterms.max(1)),
             self.terminated.par_chunks_mut(per),
             self.truncated.par_chunks_mut(per),
             self.ep_return.par_chunks_mut(per),
@@ -258,22 +325,24 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             .for_each(|(c, t)| {
                 f(Chunk {
                     model,
+                    task,
                     first_env: c * per,
                     num_envs,
                     actions,
                     reset_key,
                     qpos: t.0,
-                    qvel: t.1,
+                    qvel: t.1 .0,
+                    warm: t.1 .1,
                     slots: t.2,
                     obs: t.3,
                     final_obs: t.4,
                     reward: t.5,
-                    terminated: t.6,
-                    truncated: t.7,
-                    ep_return: t.8,
-                    ep_length: t.9,
-                    scratch: t.10,
-                    _task: PhantomData,
+                    reward_terms: t.6,
+                    terminated: t.7,
+                    truncated: t.8,
+                    ep_return: t.9,
+                    ep_length: t.10,
+                    scratch: t.11,
                 })
             });
     }
@@ -282,6 +351,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
 /// The slices of one chunk of (up to) `CHUNK_BLOCKS` blocks.
 struct Chunk<'a, T: Task, R: Real> {
     model: &'a Model,
+    task: &'a T,
     first_env: usize,
     num_envs: usize,
     actions: &'a [f32],
@@ -289,16 +359,18 @@ struct Chunk<'a, T: Task, R: Real> {
     reset_key: Option<Key>,
     qpos: &'a mut [R],
     qvel: &'a mut [R],
+    warm: &'a mut [R],
     slots: &'a mut [Slot],
     obs: &'a mut [f32],
     final_obs: &'a mut [f32],
     reward: &'a mut [f32],
+    /// `[envs * reward_terms]` (unused without terms)
+    reward_terms: &'a mut [f32],
     terminated: &'a mut [bool],
     truncated: &'a mut [bool],
     ep_return: &'a mut [f32],
     ep_length: &'a mut [u32],
     scratch: &'a mut Scratch<R>,
-    _task: PhantomData<T>,
 }
 
 impl<T: Task, R: Real> Chunk<'_, T, R> {
@@ -313,8 +385,10 @@ impl<T: Task, R: Real> Chunk<'_, T, R> {
 /// flags cleared: a diverged world is always reset before the state is
 /// stored).
 #[inline(always)]
-fn load<R: Real>(b: &mut Block<R>, qpos: &[R], qvel: &[R], slots: &[Slot], bi: usize) {
+fn load<R: Real>(b: &mut Block<R>, qpos: &[R], qvel: &[R], warm: &[R], slots: &[Slot], bi: usize) {
     let (nq, nv) = (b.qpos.len(), b.qvel.len());
+    b.qacc_warmstart
+        .copy_from_slice(&warm[bi * nv..(bi + 1) * nv]);
     b.qpos.copy_from_slice(&qpos[bi * nq..(bi + 1) * nq]);
     b.qvel.copy_from_slice(&qvel[bi * nv..(bi + 1) * nv]);
     for (l, t) in b.time.iter_mut().enumerate() {
@@ -325,8 +399,16 @@ fn load<R: Real>(b: &mut Block<R>, qpos: &[R], qvel: &[R], slots: &[Slot], bi: u
 
 /// Stores the scratch block `b` as block `bi` of a chunk's state.
 #[inline(always)]
-fn store<R: Real>(b: &Block<R>, qpos: &mut [R], qvel: &mut [R], slots: &mut [Slot], bi: usize) {
+fn store<R: Real>(
+    b: &Block<R>,
+    qpos: &mut [R],
+    qvel: &mut [R],
+    warm: &mut [R],
+    slots: &mut [Slot],
+    bi: usize,
+) {
     let (nq, nv) = (b.qpos.len(), b.qvel.len());
+    warm[bi * nv..(bi + 1) * nv].copy_from_slice(&b.qacc_warmstart);
     qpos[bi * nq..(bi + 1) * nq].copy_from_slice(&b.qpos);
     qvel[bi * nv..(bi + 1) * nv].copy_from_slice(&b.qvel);
     for (l, &t) in b.time.iter().enumerate() {
@@ -356,14 +438,15 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
     fn run(self) {
         let c = self.0;
         let lanes = R::LANES;
-        let (ad, od) = (T::ACT_DIM, T::OBS_DIM);
+        let (ad, od, nt) = (T::ACT_DIM, T::OBS_DIM, T::REWARD_TERMS.len());
+        let task = c.task;
         let nblocks = c.nblocks();
         let sc = c.scratch;
         let b = &mut sc.block;
         for bi in 0..nblocks {
             let li0 = bi * lanes;
             let e0 = c.first_env + li0;
-            load(b, c.qpos, c.qvel, c.slots, bi);
+            load(b, c.qpos, c.qvel, c.warm, c.slots, bi);
             for (j, a) in sc.act.iter_mut().enumerate() {
                 *a = R::from_f64_lanes(|l| {
                     let e = e0 + l;
@@ -375,16 +458,17 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                 });
             }
             // region: env-step
-            T::apply_action(&sc.act, &mut b.ctrl);
+            task.apply_action(&sc.act, &mut b.ctrl);
+            task.before_step(b, &mut sc.pre);
             for _ in 0..T::FRAME_SKIP {
                 horde_physics::step(c.model, b);
             }
             if T::NEEDS_FORWARD {
                 horde_physics::forward(c.model, b);
             }
-            T::observe(b, &mut sc.obs);
-            let rew = T::reward(b, &sc.act);
-            let term = T::terminated(b);
+            task.observe(b, &mut sc.obs);
+            let term = task.terminated(&sc.pre, b, &sc.obs);
+            let rew = task.reward(&sc.pre, b, &sc.act, term, &mut sc.terms);
             let bad = nonfinite_mask(b, &sc.obs);
 
             let mut reset_mask = 0u64;
@@ -395,6 +479,10 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                 }
                 let diverged = (bad >> l) & 1 == 1;
                 let mut r = to_f32(rew.lane(l));
+                for k in 0..nt {
+                    let x = to_f32(sc.terms[k].lane(l));
+                    c.reward_terms[li * nt + k] = if x.is_finite() { x } else { 0.0 };
+                }
                 if diverged {
                     if e0 + l < c.num_envs {
                         sc.diverged += 1;
@@ -416,7 +504,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                         Some(k) => k.fold_in((c.first_env + li) as u64),
                         None => episode_key(slot.key, slot.ep.episode),
                     };
-                    T::reset(c.model, key, &mut sc.qpos, &mut sc.qvel);
+                    task.reset(c.model, key, &mut sc.qpos, &mut sc.qvel);
                     b.set_world(l, &sc.qpos, &sc.qvel);
                     reset_mask |= 1 << l;
                 }
@@ -425,10 +513,10 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
             let range = li0 * od..(li0 + lanes) * od;
             c.obs[range.clone()].copy_from_slice(&c.final_obs[range]);
             if reset_mask != 0 {
-                if T::NEEDS_FORWARD {
+                if T::FORWARD_AT_RESET {
                     horde_physics::forward(c.model, b);
                 }
-                T::observe(b, &mut sc.obs);
+                task.observe(b, &mut sc.obs);
                 for l in 0..lanes {
                     if (reset_mask >> l) & 1 == 1 {
                         let li = li0 + l;
@@ -444,7 +532,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                     }
                 }
             }
-            store(b, c.qpos, c.qvel, c.slots, bi);
+            store(b, c.qpos, c.qvel, c.warm, c.slots, bi);
         }
     }
 }
@@ -462,7 +550,8 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
     fn run(self) {
         let c = self.chunk;
         let lanes = R::LANES;
-        let od = T::OBS_DIM;
+        let (od, nt) = (T::OBS_DIM, T::REWARD_TERMS.len());
+        let task = c.task;
         let nblocks = c.nblocks();
         let sc = c.scratch;
         let b = &mut sc.block;
@@ -474,7 +563,7 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
                 let slot = &mut c.slots[li];
                 slot.key = env_key(self.root, c.first_env + li);
                 slot.ep = EpisodeState::default();
-                T::reset(
+                task.reset(
                     c.model,
                     episode_key(slot.key, 0),
                     &mut sc.qpos,
@@ -482,15 +571,16 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
                 );
                 b.set_world(l, &sc.qpos, &sc.qvel);
                 c.reward[li] = 0.0;
+                c.reward_terms[li * nt..(li + 1) * nt].fill(0.0);
                 c.terminated[li] = false;
                 c.truncated[li] = false;
                 c.ep_return[li] = 0.0;
                 c.ep_length[li] = 0;
             }
-            if T::NEEDS_FORWARD {
+            if T::FORWARD_AT_RESET {
                 horde_physics::forward(c.model, b);
             }
-            T::observe(b, &mut sc.obs);
+            task.observe(b, &mut sc.obs);
             for l in 0..lanes {
                 let li = li0 + l;
                 for k in 0..od {
@@ -499,7 +589,7 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
             }
             let range = li0 * od..(li0 + lanes) * od;
             c.final_obs[range.clone()].copy_from_slice(&c.obs[range]);
-            store(b, c.qpos, c.qvel, c.slots, bi);
+            store(b, c.qpos, c.qvel, c.warm, c.slots, bi);
         }
     }
 }
@@ -535,6 +625,22 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
 
     fn max_episode_steps(&self) -> u32 {
         T::MAX_EPISODE_STEPS
+    }
+
+    fn reward_terms(&self) -> &'static [&'static str] {
+        T::REWARD_TERMS
+    }
+
+    fn task_params(&self) -> TaskParams {
+        self.task.params()
+    }
+
+    fn action_low(&self) -> &[f32] {
+        &self.action_low
+    }
+
+    fn action_high(&self) -> &[f32] {
+        &self.action_high
     }
 
     fn reset(&mut self, key: Key) {
@@ -597,6 +703,7 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
             precision: precision_name::<R>().to_string(),
             qpos: lanes(&self.qpos),
             qvel: lanes(&self.qvel),
+            qacc_warmstart: lanes(&self.warm),
             time: self.slots.iter().map(|s| s.time).collect(),
             keys: self.slots.iter().map(|s| s.key.0).collect(),
             steps: self.slots.iter().map(|s| s.ep.steps).collect(),
@@ -641,6 +748,14 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
             ("episode", s.episode.len(), padded),
             ("obs", s.obs.len(), self.obs.len()),
         ];
+        let warm = s.qacc_warmstart.len();
+        if warm != 0 && warm != self.warm.len() * R::LANES {
+            return mismatch(
+                "qacc_warmstart",
+                format!("{} values", self.warm.len() * R::LANES),
+                format!("{warm}"),
+            );
+        }
         for (what, got, want) in sizes {
             if got != want {
                 return mismatch(what, format!("{want} values"), format!("{got}"));
@@ -653,6 +768,11 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
         };
         from_lanes(&mut self.qpos, &s.qpos);
         from_lanes(&mut self.qvel, &s.qvel);
+        if s.qacc_warmstart.is_empty() {
+            self.warm.fill(R::default());
+        } else {
+            from_lanes(&mut self.warm, &s.qacc_warmstart);
+        }
         for (i, slot) in self.slots.iter_mut().enumerate() {
             slot.time = s.time[i];
             slot.key = Key(s.keys[i]);

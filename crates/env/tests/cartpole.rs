@@ -27,7 +27,7 @@ fn expected_reset<R: Real>(env: &VecEnv<Cartpole, R>, root: Key, e: usize, k: u6
 fn reset_from<R: Real>(env: &VecEnv<Cartpole, R>, key: Key) -> Vec<f64> {
     let mut qpos = vec![0.0; 2];
     let mut qvel = vec![0.0; 2];
-    Cartpole::reset(env.model(), key, &mut qpos, &mut qvel);
+    Cartpole.reset(env.model(), key, &mut qpos, &mut qvel);
     qpos.iter()
         .chain(qvel.iter())
         .map(|&x| R::splat(x).lane(0).into())
@@ -123,7 +123,7 @@ fn termination_and_truncation_at_the_boundaries() {
     b.set_world(1, &[0.0, -0.2095 + 1e-6], &[0.0, 0.0]);
     b.set_world(2, &[-2.4 - 1e-6, 0.0], &[0.0, 0.0]);
     b.set_world(3, &[2.4 - 1e-6, 0.0], &[0.0, 0.0]);
-    let t = Cartpole::terminated(b);
+    let t = Cartpole.terminated(&[], b, &[]);
     let lanes: Vec<f64> = (0..4).map(|l| t.lane(l)).collect();
     assert_eq!(lanes, [1.0, 0.0, 1.0, 0.0]);
 }

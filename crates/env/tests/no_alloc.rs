@@ -33,9 +33,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations made by 200 steps of a 1000-env batch (after 200 warm-up
-/// steps) in a pool of `threads` workers.
-fn allocs_per_200_steps(threads: usize, precision: Precision) -> usize {
+/// Allocations made by 200 steps of a 1000-env batch of `task` (after 200
+/// warm-up steps) in a pool of `threads` workers.
+fn allocs_per_200_steps(task: &str, threads: usize, precision: Precision) -> usize {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -44,7 +44,7 @@ fn allocs_per_200_steps(threads: usize, precision: Precision) -> usize {
         // 1000 envs: several chunks of blocks, a partial last block.
         let n = 1000;
         let mut env = make(
-            "cartpole",
+            task,
             &EnvConfig {
                 num_envs: n,
                 precision,
@@ -52,7 +52,7 @@ fn allocs_per_200_steps(threads: usize, precision: Precision) -> usize {
         )
         .unwrap();
         env.reset(Key::from_seed(1));
-        let mut actions = vec![0.0f32; n];
+        let mut actions = vec![0.0f32; n * env.act_dim()];
         let mut ended = 0;
         for t in 0..200 {
             uniform_actions(Key::from_seed(2), t, &mut actions);
@@ -77,10 +77,19 @@ fn step_does_not_allocate() {
     for precision in [Precision::F32, Precision::F64] {
         // One worker runs exactly the chunked code path (every chunk a
         // rayon task): strictly no allocation.
-        assert_eq!(allocs_per_200_steps(1, precision), 0, "{precision:?}");
+        assert_eq!(
+            allocs_per_200_steps("cartpole", 1, precision),
+            0,
+            "{precision:?}"
+        );
         // With two workers, rayon's work stealing may (rarely) allocate in
         // crossbeam's epoch-based reclamation; nothing per step.
-        let a = allocs_per_200_steps(2, precision);
+        let a = allocs_per_200_steps("cartpole", 2, precision);
         assert!(a <= 10, "{precision:?}: {a} allocations");
+    }
+    // The Gymnasium tasks: reward terms, forward passes at reset, rejection
+    // sampling in Reacher's reset (episodes of 50 steps).
+    for task in ["inverted_pendulum", "inverted_double_pendulum", "reacher"] {
+        assert_eq!(allocs_per_200_steps(task, 1, Precision::F32), 0, "{task}");
     }
 }

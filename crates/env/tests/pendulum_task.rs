@@ -8,7 +8,8 @@
 //! bootstraps), its reward depends on the state and the action, and its reset
 //! spans the whole circle.
 
-use horde_env::{BatchEnv, Key, Task, VecEnv};
+use horde_env::task::no_params;
+use horde_env::{BatchEnv, Key, Task, TaskParams, VecEnv};
 use horde_physics::{Block, Model, Real};
 
 // region: pendulum-task
@@ -23,6 +24,7 @@ use horde_physics::{Block, Model, Real};
 ///   less a little for speed and effort): 1 upright at rest, -1 hanging;
 /// - terminated: never;
 /// - truncated: at 200 control steps.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Pendulum;
 
 impl Task for Pendulum {
@@ -34,7 +36,11 @@ impl Task for Pendulum {
     const FRAME_SKIP: usize = 1;
     const MAX_EPISODE_STEPS: u32 = 200;
 
-    fn check_model(m: &Model) -> Result<(), String> {
+    fn from_params(params: &TaskParams) -> Result<Self, String> {
+        no_params(Self::NAME, params)
+    }
+
+    fn check_model(&self, m: &Model) -> Result<(), String> {
         if m.nq != 1 || m.nv != 1 || m.nu != 1 {
             return Err(format!(
                 "pendulum needs nq = 1, nv = 1, nu = 1; the model has nq = {}, nv = {}, nu = {}",
@@ -44,7 +50,7 @@ impl Task for Pendulum {
         Ok(())
     }
 
-    fn reset(_m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
+    fn reset(&self, _m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
         let (kq, kv) = key.split();
         let pi = std::f32::consts::PI;
         qpos[0] = kq.uniform_f32(0, -pi, pi) as f64;
@@ -52,12 +58,12 @@ impl Task for Pendulum {
     }
 
     #[inline(always)]
-    fn apply_action<R: Real>(action: &[R], ctrl: &mut [R]) {
+    fn apply_action<R: Real>(&self, action: &[R], ctrl: &mut [R]) {
         ctrl[0] = action[0].max(R::splat(-1.0)).min(R::splat(1.0));
     }
 
     #[inline(always)]
-    fn observe<R: Real>(b: &Block<R>, obs: &mut [R]) {
+    fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]) {
         let (s, c) = b.qpos[0].sin_cos();
         obs[0] = c;
         obs[1] = s;
@@ -65,16 +71,16 @@ impl Task for Pendulum {
     }
 
     #[inline(always)]
-    fn reward<R: Real>(b: &Block<R>, action: &[R]) -> R {
+    fn terminated<R: Real>(&self, _pre: &[R], _b: &Block<R>, _obs: &[R]) -> R {
+        R::splat(0.0)
+    }
+
+    #[inline(always)]
+    fn reward<R: Real>(&self, _: &[R], b: &Block<R>, action: &[R], _: R, _: &mut [R]) -> R {
         let (_, c) = b.qpos[0].sin_cos();
         let w = b.qvel[0];
         let u = action[0].max(R::splat(-1.0)).min(R::splat(1.0));
         -c - R::splat(0.01) * w * w - R::splat(0.001) * u * u
-    }
-
-    #[inline(always)]
-    fn terminated<R: Real>(_b: &Block<R>) -> R {
-        R::splat(0.0)
     }
 }
 // endregion

@@ -23,22 +23,26 @@ fn run(env: &mut dyn BatchEnv, from: u64, steps: u64) -> Vec<u32> {
 
 #[test]
 fn restored_env_continues_bit_for_bit() {
-    for precision in [Precision::F32, Precision::F64] {
+    let tasks = ["cartpole", "reacher", "inverted_double_pendulum"];
+    for (task, precision) in tasks
+        .iter()
+        .flat_map(|&t| [(t, Precision::F32), (t, Precision::F64)])
+    {
         let cfg = EnvConfig {
             num_envs: 37,
             precision,
         };
-        let mut a = make("cartpole", &cfg).unwrap();
+        let mut a = make(task, &cfg).unwrap();
         a.reset(Key::from_seed(5));
         run(&mut *a, 0, 60);
         let snap = a.snapshot();
         let json = serde_json::to_string(&snap).unwrap();
         let after_a = run(&mut *a, 60, 200);
-        let mut b = make("cartpole", &cfg).unwrap();
+        let mut b = make(task, &cfg).unwrap();
         b.reset(Key::from_seed(123));
         b.restore(&serde_json::from_str(&json).unwrap()).unwrap();
-        assert_eq!(b.obs(), &snap.obs[..37 * 5]);
-        assert_eq!(run(&mut *b, 60, 200), after_a, "{precision:?}");
+        assert_eq!(b.obs(), &snap.obs[..37 * b.obs_dim()]);
+        assert_eq!(run(&mut *b, 60, 200), after_a, "{task} {precision:?}");
     }
 }
 

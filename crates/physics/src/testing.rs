@@ -300,17 +300,23 @@ pub fn from_fixture(f: &Value) -> Model {
     build(bodies, acts, opt)
 }
 
-/// Loads a fixture from tests/data/conformance.
-pub fn fixture(name: &str) -> Value {
+/// Loads `tests/data/{dir}/{name}.json` from the workspace root.
+pub fn data_fixture(dir: &str, name: &str) -> Value {
     let path = format!(
-        "{}/../../tests/data/conformance/{name}.json",
+        "{}/../../tests/data/{dir}/{name}.json",
         env!("CARGO_MANIFEST_DIR")
     );
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap()
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
-fn f64s(v: &Value) -> Vec<f64> {
+/// Loads a fixture from tests/data/conformance.
+pub fn fixture(name: &str) -> Value {
+    data_fixture("conformance", name)
+}
+
+/// A JSON array of numbers as `f64`s.
+pub fn f64s(v: &Value) -> Vec<f64> {
     v.as_array()
         .unwrap()
         .iter()
@@ -500,10 +506,5 @@ pub fn from_fixture_v2(f: &Value) -> Model {
 
 /// Loads `tests/data/conformance_v2/{name}.json`.
 pub fn fixture_v2(name: &str) -> Value {
-    let path = format!(
-        "{}/../../tests/data/conformance_v2/{name}.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap()
+    data_fixture("conformance_v2", name)
 }

@@ -53,6 +53,11 @@ pub enum PrecisionName {
 pub struct PpoConfig {
     /// task: the environment (default "cartpole").
     pub task: String,
+    /// task_params: the task's parameters by name (Gymnasium's keyword
+    /// arguments, e.g. `reset_noise_scale`), the others at the task's
+    /// defaults (default: none). A TOML table `[task_params]`.
+    #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    pub task_params: horde_env::TaskParams,
     /// seed: root of every random key (default 0).
     pub seed: u64,
     /// num_envs: parallel environments (default 64).
@@ -95,6 +100,7 @@ impl Default for PpoConfig {
     fn default() -> Self {
         PpoConfig {
             task: "cartpole".into(),
+            task_params: Default::default(),
             seed: 0,
             num_envs: 64,
             num_steps: 128,

@@ -104,7 +104,8 @@ pub struct PolicyLoss<'a> {
     c: LossCoefs,
     mean_adv: f32,
     inv_std: f32,
-    inv_s2: [f32; 8],
+    /// exp(-2 log_std), `[act_dim]`
+    inv_s2: Vec<f32>,
     inv_b: f32,
     pg_sum: f64,
     kl_sum: f64,
@@ -128,14 +129,10 @@ impl<'a> PolicyLoss<'a> {
             var += d * d;
         }
         let inv_std = 1.0 / (((var / b as f64) as f32).sqrt() + 1e-8);
-        let mut inv_s2 = [0.0f32; 8];
-        assert!(
-            inp.act_dim <= inv_s2.len(),
-            "act_dim above 8 is not supported"
-        );
-        for (j, v) in inv_s2.iter_mut().enumerate().take(inp.act_dim) {
-            *v = (-2.0 * inp.log_std[j]).exp();
-        }
+        let inv_s2 = inp.log_std[..inp.act_dim]
+            .iter()
+            .map(|&l| (-2.0 * l).exp())
+            .collect();
         PolicyLoss {
             inp,
             c,

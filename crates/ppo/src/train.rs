@@ -153,12 +153,16 @@ impl Trainer {
         cfg.validate()?;
         // Sizes first (from a one-env probe of the task), so that a run that
         // cannot fit is refused before anything large is allocated.
-        let probe = horde_env::make(&cfg.task, &env_config(&cfg, 1))?;
+        let probe = horde_env::make_with_params(&cfg.task, &cfg.task_params, &env_config(&cfg, 1))?;
         crate::memory::training_estimate(&cfg, probe.obs_dim(), probe.act_dim(), probe.nq())
             .check()?;
         drop(probe);
         let (keys, init_key, reset_key) = RunKeys::new(cfg.seed);
-        let mut env = horde_env::make(&cfg.task, &env_config(&cfg, cfg.num_envs))?;
+        let mut env = horde_env::make_with_params(
+            &cfg.task,
+            &cfg.task_params,
+            &env_config(&cfg, cfg.num_envs),
+        )?;
         env.reset(reset_key);
         let (obs_dim, act_dim) = (env.obs_dim(), env.act_dim());
         let net = Net::new(obs_dim, act_dim, cfg.hidden, init_key)?;
@@ -451,8 +455,10 @@ impl Trainer {
     // endregion
 
     /// Deterministic evaluation: the mean action on `eval_envs` fresh envs
-    /// for up to `eval_steps` control steps; the mean return (steps survived,
-    /// the terminating step included). `on_frame` sees every step.
+    /// for up to `eval_steps` control steps; the mean return (the sum of the
+    /// task's rewards of each env's first episode, the terminating step
+    /// included, up to the task's episode limit: for cartpole, the steps
+    /// survived). `on_frame` sees every step.
     pub fn evaluate(
         &mut self,
         on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
@@ -527,7 +533,7 @@ pub(crate) fn evaluate_policy(
     on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
 ) -> Result<EvalResult, TrainError> {
     let n = cfg.eval_envs;
-    let mut env = horde_env::make(&cfg.task, &env_config(cfg, n))?;
+    let mut env = horde_env::make_with_params(&cfg.task, &cfg.task_params, &env_config(cfg, n))?;
     env.reset(eval_key);
     let ad = env.act_dim();
     let mut mean = vec![0.0f32; n * ad];
@@ -543,7 +549,7 @@ pub(crate) fn evaluate_policy(
         terminated.copy_from_slice(step.terminated);
         for i in 0..n {
             if alive[i] {
-                ret[i] += 1.0;
+                ret[i] += step.reward[i] as f64;
                 if step.terminated[i] || step.truncated[i] {
                     alive[i] = false;
                 }

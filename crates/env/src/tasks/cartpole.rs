@@ -9,11 +9,12 @@
 //! - terminated: `|qpos[1]| > 0.2095` or `|qpos[0]| > 2.4`;
 //! - truncated: at 500 control steps (unless terminated on that step).
 
-use crate::task::Task;
+use crate::task::{no_params, Task, TaskParams};
 use horde_physics::{Block, Model, Real};
 use horde_rng::Key;
 
-/// The cartpole task (see the module docs).
+/// The cartpole task (see the module docs); it has no parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Cartpole;
 
 /// Half-width of the uniform reset distribution of every qpos/qvel coordinate.
@@ -35,7 +36,11 @@ impl Task for Cartpole {
     /// The course's bar: a mean return of 350 of the 500 possible.
     const SOLVE_RETURN: Option<f64> = Some(350.0);
 
-    fn check_model(m: &Model) -> Result<(), String> {
+    fn from_params(params: &TaskParams) -> Result<Self, String> {
+        no_params(Self::NAME, params)
+    }
+
+    fn check_model(&self, m: &Model) -> Result<(), String> {
         if m.nq != 2 || m.nv != 2 || m.nu != 1 {
             return Err(format!(
                 "cartpole needs nq = 2, nv = 2, nu = 1; the model has nq = {}, nv = {}, nu = {}",
@@ -48,7 +53,7 @@ impl Task for Cartpole {
     /// `kq, kv = split(key)`, then `qpos` and `qvel` f32-uniform in
     /// `[-0.05, 0.05)` from `kq` and `kv`: bit for bit the reset state JAX
     /// draws for the same key (`jax.random.uniform(kq, (nq,), float32, ...)`).
-    fn reset(_m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
+    fn reset(&self, _m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
         let (kq, kv) = key.split();
         let b = RESET_BOUND as f32;
         for (j, q) in qpos.iter_mut().enumerate() {
@@ -60,12 +65,12 @@ impl Task for Cartpole {
     }
 
     #[inline(always)]
-    fn apply_action<R: Real>(action: &[R], ctrl: &mut [R]) {
+    fn apply_action<R: Real>(&self, action: &[R], ctrl: &mut [R]) {
         ctrl[0] = action[0].max(R::splat(-1.0)).min(R::splat(1.0));
     }
 
     #[inline(always)]
-    fn observe<R: Real>(b: &Block<R>, obs: &mut [R]) {
+    fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]) {
         let (s, c) = b.qpos[1].sin_cos();
         obs[0] = b.qpos[0];
         obs[1] = b.qvel[0];
@@ -75,16 +80,16 @@ impl Task for Cartpole {
     }
 
     #[inline(always)]
-    fn reward<R: Real>(_b: &Block<R>, _action: &[R]) -> R {
-        R::splat(1.0)
-    }
-
-    #[inline(always)]
-    fn terminated<R: Real>(b: &Block<R>) -> R {
+    fn terminated<R: Real>(&self, _pre: &[R], b: &Block<R>, _obs: &[R]) -> R {
         let (one, zero) = (R::splat(1.0), R::splat(0.0));
         let pole = b.qpos[1].abs().select_gt(R::splat(ANGLE_LIMIT), one, zero);
         let cart = b.qpos[0].abs().select_gt(R::splat(CART_LIMIT), one, zero);
         pole.max(cart)
+    }
+
+    #[inline(always)]
+    fn reward<R: Real>(&self, _: &[R], _: &Block<R>, _: &[R], _: R, _: &mut [R]) -> R {
+        R::splat(1.0)
     }
 }
 // endregion
