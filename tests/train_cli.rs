@@ -197,7 +197,7 @@ fn config_file_is_used_and_flags_override_it() {
 
 /// `horde train --task inverted_pendulum` runs end to end on today's PPO
 /// (continuous actions): a tiny budget, the eval sums the task's rewards up
-/// to its episode limit (1000: the default eval_steps follows the task).
+/// to its episode limit (the default eval_steps 0 is the task's limit).
 #[test]
 fn train_runs_on_inverted_pendulum() {
     let d = tmpdir("ip");
@@ -229,9 +229,66 @@ fn train_runs_on_inverted_pendulum() {
     );
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
     assert_eq!(v["config"]["task"], "inverted_pendulum", "{v}");
-    assert_eq!(v["config"]["eval_steps"], 1000, "{v}");
+    assert_eq!(v["config"]["eval_steps"], 0, "{v}");
     assert_eq!(v["config"]["task_params"]["reset_noise_scale"], 0.02, "{v}");
     let s = v.to_string();
     assert!(s.contains("eval"), "{s}");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+/// Every preset in `configs/` is a valid config of a registered task: one
+/// iteration of each trains, and the config in the metrics is the file's
+/// (the flags given here excepted).
+#[test]
+fn every_preset_in_configs_trains() {
+    let d = tmpdir("presets");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut presets: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    presets.sort();
+    assert!(presets.len() >= 3, "{presets:?}");
+    for p in &presets {
+        let file: toml::Table = toml::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        let batch =
+            file["num_envs"].as_integer().unwrap() * file["num_steps"].as_integer().unwrap();
+        let m = d.join("m.json");
+        let out = horde(&[
+            "train",
+            "--config",
+            p.to_str().unwrap(),
+            "--total-steps",
+            &batch.to_string(),
+            "--eval-envs",
+            "2",
+            "--eval-steps",
+            "5",
+            "--quiet",
+            "--json",
+            m.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            p.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
+        for (k, want) in &file {
+            if k == "total_steps" {
+                continue;
+            }
+            let got = &v["config"][k.as_str()];
+            let want = serde_json::to_value(want).unwrap();
+            let same = match (got.as_f64(), want.as_f64()) {
+                (Some(a), Some(b)) => a == b,
+                _ => *got == want,
+            };
+            assert!(same, "{}: {k} = {got}, the file says {want}", p.display());
+        }
+    }
     std::fs::remove_dir_all(&d).ok();
 }

@@ -12,9 +12,9 @@ pub struct Args {
     /// Seeds to train: comma-separated seeds or inclusive ranges (0-19, 0,3,7, 0-4,10-14).
     #[arg(long, default_value = "0-9")]
     pub seeds: String,
-    /// Task to train.
-    #[arg(long, default_value = "cartpole")]
-    pub task: String,
+    /// Task to train [default: cartpole, or the --config file's].
+    #[arg(long)]
+    pub task: Option<String>,
     /// Parallel envs [default: 64, or the --config file's].
     #[arg(long)]
     pub num_envs: Option<usize>,
@@ -68,7 +68,8 @@ pub fn run(args: Args) -> Result<()> {
         &[],
     )?;
     let seeds = parse_seeds(&args.seeds).context("--seeds")?;
-    let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
+    let mut base =
+        super::sweep::base_config(args.config.as_deref(), args.task.as_deref(), args.num_steps)?;
     if let Some(n) = args.num_envs {
         base.num_envs = n;
     }

@@ -13,9 +13,9 @@ use std::path::PathBuf;
 /// Arguments of `horde sweep`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task to train.
-    #[arg(long, default_value = "cartpole")]
-    pub task: String,
+    /// Task to train [default: cartpole, or the --config file's].
+    #[arg(long)]
+    pub task: Option<String>,
     /// Comma-separated num_envs values to measure.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256,1024,4096")]
     pub num_envs: Vec<usize>,
@@ -53,18 +53,20 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// The base config of a sweep or tradeoff: defaults, then the --config file,
-/// then the task and num_steps flags.
+/// The base config of a sweep, tradeoff or seeds run: defaults, then the
+/// --config file, then the task and num_steps flags.
 pub fn base_config(
     config: Option<&std::path::Path>,
-    task: &str,
+    task: Option<&str>,
     num_steps: Option<usize>,
 ) -> Result<PpoConfig> {
     let mut c = match config {
         Some(p) => PpoConfig::from_toml_file(p)?,
         None => PpoConfig::default(),
     };
-    c.task = task.to_string();
+    if let Some(t) = task {
+        c.task = t.to_string();
+    }
     if let Some(t) = num_steps {
         c.num_steps = t;
     }
@@ -80,7 +82,7 @@ pub fn run(args: Args) -> Result<()> {
         &[("--config", args.config.as_deref())],
         &[],
     )?;
-    let base = base_config(args.config.as_deref(), &args.task, args.num_steps)?;
+    let base = base_config(args.config.as_deref(), args.task.as_deref(), args.num_steps)?;
     // Every point is validated before any is measured.
     experiments::plan_sweep(
         &base,

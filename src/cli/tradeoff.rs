@@ -10,9 +10,9 @@ use std::path::PathBuf;
 /// Arguments of `horde tradeoff`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task to train.
-    #[arg(long, default_value = "cartpole")]
-    pub task: String,
+    /// Task to train [default: cartpole, or the --config file's].
+    #[arg(long)]
+    pub task: Option<String>,
     /// Comma-separated num_envs values, one training run each.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256,1024")]
     pub num_envs: Vec<usize>,
@@ -55,7 +55,8 @@ pub fn run(args: Args) -> Result<()> {
         &[("--config", args.config.as_deref())],
         &[],
     )?;
-    let mut base = super::sweep::base_config(args.config.as_deref(), &args.task, args.num_steps)?;
+    let mut base =
+        super::sweep::base_config(args.config.as_deref(), args.task.as_deref(), args.num_steps)?;
     base.total_steps = args.total_steps;
     base.seed = args.seed;
     args.eval.apply(&mut base);

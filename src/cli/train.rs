@@ -60,14 +60,31 @@ pub struct HyperArgs {
     /// Global gradient-norm clip [default: 0.5].
     #[arg(long)]
     pub max_grad_norm: Option<f64>,
+    /// Decay the learning rate linearly to 0 (`--anneal-lr` or
+    /// `--anneal-lr false`) [default: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub anneal_lr: Option<bool>,
+    /// Normalise observations by their running mean and variance (saved
+    /// with the policy) [default: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub norm_obs: Option<bool>,
+    /// Bound of the normalised observations [default: 10].
+    #[arg(long)]
+    pub clip_obs: Option<f64>,
+    /// Scale rewards by the running discounted return's std [default: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub norm_reward: Option<bool>,
+    /// Bound of the scaled rewards [default: 10].
+    #[arg(long)]
+    pub clip_reward: Option<f64>,
     /// Hidden layer width [default: 64].
     #[arg(long)]
     pub hidden: Option<usize>,
     /// Envs of the deterministic evaluation [default: 64].
     #[arg(long)]
     pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation [default: the task's
-    /// episode limit, 500 for cartpole].
+    /// Control steps of the deterministic evaluation (0: the task's episode
+    /// limit, 500 for cartpole) [default: 0].
     #[arg(long)]
     pub eval_steps: Option<usize>,
     /// Physics precision: f32 or f64 [default: f32].
@@ -94,15 +111,6 @@ impl HyperArgs {
             None => PpoConfig::default(),
         };
         self.apply_flags(&mut c)?;
-        // The evaluation covers the task's whole episode unless chosen.
-        if self.eval_steps.is_none() && c.eval_steps == PpoConfig::default().eval_steps {
-            let probe = horde_env::make_with_params(
-                &c.task,
-                &c.task_params,
-                &horde_env::EnvConfig::new(1),
-            )?;
-            c.eval_steps = probe.max_episode_steps() as usize;
-        }
         c.validate()?;
         Ok(c)
     }
@@ -131,6 +139,11 @@ impl HyperArgs {
             ent_coef,
             vf_coef,
             max_grad_norm,
+            anneal_lr,
+            norm_obs,
+            clip_obs,
+            norm_reward,
+            clip_reward,
             hidden,
             eval_envs,
             eval_steps,

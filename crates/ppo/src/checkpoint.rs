@@ -4,10 +4,13 @@
 //! atomically (temp file + rename). Version 3 adds a SHA-256 checksum of the
 //! tensors and the metadata (metadata key `checksum`), so a changed byte is
 //! reported as a corrupt checkpoint; non-finite weights are refused alike.
-//! Version 2 files (no checksum) are still read.
+//! Version 4 adds the normalisers' state (`obs_rms.*`, `ret_rms.*` as F64
+//! tensors); version 2 (no checksum) and 3 files are still read, their
+//! normalisers at the start state.
 
 use crate::metrics::{write_atomic, IterationRecord};
 use crate::net::Net;
+use crate::normalize::{RewardScaler, RunningMeanStd};
 use crate::train::{TrainError, Trainer};
 use crate::PpoConfig;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
@@ -16,7 +19,9 @@ use std::collections::HashMap;
 use std::path::Path;
 
 const FORMAT: &str = "horde-ppo-checkpoint";
-const VERSION: &str = "3";
+const VERSION: &str = "4";
+/// Read, without the normalisers' state.
+const V3: &str = "3";
 /// Read without a checksum.
 const OLD_VERSION: &str = "2";
 const CHECKSUM_KEY: &str = "checksum";
@@ -67,6 +72,27 @@ fn f32_bytes(x: &[f32]) -> Vec<u8> {
     x.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
+fn f64_bytes(x: &[f64]) -> Vec<u8> {
+    x.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// The named f64 tensors of the normalisers, in checkpoint order.
+fn norm_tensors(trainer: &Trainer) -> Vec<(String, Vec<usize>, Vec<u8>)> {
+    let (o, r) = (&trainer.obs_rms, &trainer.reward_scaler);
+    [
+        ("obs_rms.mean", o.mean.as_slice()),
+        ("obs_rms.var", o.var.as_slice()),
+        ("obs_rms.count", std::slice::from_ref(&o.count)),
+        ("ret_rms.mean", r.rms.mean.as_slice()),
+        ("ret_rms.var", r.rms.var.as_slice()),
+        ("ret_rms.count", std::slice::from_ref(&r.rms.count)),
+        ("ret_rms.returns", r.returns.as_slice()),
+    ]
+    .into_iter()
+    .map(|(n, v)| (n.to_string(), vec![v.len()], f64_bytes(v)))
+    .collect()
+}
+
 /// The named f32 tensors of a network state, in checkpoint order.
 fn tensors(net: &Net) -> Vec<(String, Vec<usize>, Vec<u8>)> {
     let mut out = Vec::new();
@@ -107,11 +133,19 @@ fn tensors(net: &Net) -> Vec<(String, Vec<usize>, Vec<u8>)> {
 /// Writes the trainer's state to `path` (atomically).
 pub fn save(trainer: &Trainer, path: &Path) -> Result<(), TrainError> {
     let net = &trainer.net;
-    let owned = tensors(net);
+    let owned: Vec<_> = tensors(net)
+        .into_iter()
+        .map(|(n, s, d)| (n, s, d, Dtype::F32))
+        .chain(
+            norm_tensors(trainer)
+                .into_iter()
+                .map(|(n, s, d)| (n, s, d, Dtype::F64)),
+        )
+        .collect();
     let views: Vec<(String, TensorView<'_>)> = owned
         .iter()
-        .map(|(n, s, d)| {
-            TensorView::new(Dtype::F32, s.clone(), d)
+        .map(|(n, s, d, t)| {
+            TensorView::new(*t, s.clone(), d)
                 .map(|v| (n.clone(), v))
                 .map_err(|e| err(path, e))
         })
@@ -134,11 +168,13 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<(), TrainError> {
             net.adam_critic.step_count(),
         ])?,
     );
+    let dtypes: Vec<String> = owned.iter().map(|o| format!("{:?}", o.3)).collect();
     let sum = checksum(
         &meta,
         owned
             .iter()
-            .map(|(n, s, d)| (n.as_str(), "F32", s.as_slice(), d.as_slice())),
+            .zip(&dtypes)
+            .map(|((n, s, d, _), t)| (n.as_str(), t.as_str(), s.as_slice(), d.as_slice())),
     );
     meta.insert(CHECKSUM_KEY.to_string(), sum);
     let bytes = safetensors::serialize(views, &Some(meta)).map_err(|e| err(path, e))?;
@@ -190,19 +226,22 @@ fn open<'b>(
         return Err(unreadable(format!("format {:?}", meta.get("format"))));
     }
     let version = meta.get("version").map(String::as_str);
-    if version != Some(VERSION) && version != Some(OLD_VERSION) {
+    if ![VERSION, V3, OLD_VERSION]
+        .iter()
+        .any(|v| version == Some(v))
+    {
         return Err(err(
             path,
             format!(
-                "unsupported checkpoint version {:?} (this horde reads {OLD_VERSION} and {VERSION})",
+                "unsupported checkpoint version {:?} (this horde reads {OLD_VERSION} to {VERSION})",
                 meta.get("version")
             ),
         ));
     }
     let st = SafeTensors::deserialize(bytes).map_err(|e| corrupt(path, e))?;
-    // Version 3 always carries a checksum; whatever carries one is checked
-    // (a damaged version field must not switch the check off).
-    if version == Some(VERSION) || meta.contains_key(CHECKSUM_KEY) {
+    // Versions 3 and 4 always carry a checksum; whatever carries one is
+    // checked (a damaged version field must not switch the check off).
+    if version == Some(VERSION) || version == Some(V3) || meta.contains_key(CHECKSUM_KEY) {
         let stored = meta
             .get(CHECKSUM_KEY)
             .ok_or_else(|| corrupt(path, "its checksum is missing"))?;
@@ -374,5 +413,53 @@ pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> 
         .env_mut()
         .restore(&snap)
         .map_err(|e| err(path, format!("checkpoint env state: {e}")))?;
+    if meta.get("version").map(String::as_str) == Some(VERSION) {
+        load_normalizers(path, &st, &mut trainer)?;
+    }
+    // The policy's view of the restored observations, with the restored
+    // statistics (which already hold them).
+    trainer.observe_env(false);
     Ok(trainer)
+}
+
+/// Reads the normalisers' tensors (version 4) into `trainer`, checking
+/// their shapes against the run's sizes.
+fn load_normalizers(
+    path: &Path,
+    st: &SafeTensors<'_>,
+    trainer: &mut Trainer,
+) -> Result<(), TrainError> {
+    let expected = norm_tensors(trainer);
+    let mut v: Vec<Vec<f64>> = Vec::with_capacity(expected.len());
+    for (name, shape, _) in &expected {
+        let t = st
+            .tensor(name)
+            .map_err(|_| err(path, format!("checkpoint tensor {name:?} missing")))?;
+        if t.dtype() != Dtype::F64 || t.shape() != shape.as_slice() {
+            return Err(err(
+                path,
+                format!(
+                    "checkpoint tensor {name:?} has shape {:?} ({:?}), expected {shape:?} (F64)",
+                    t.shape(),
+                    t.dtype()
+                ),
+            ));
+        }
+        v.push(
+            t.data()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect(),
+        );
+    }
+    let mut it = v.into_iter();
+    let mut next = || it.next().expect("one vector per tensor");
+    let bad = |what: &str| corrupt(path, format!("{what}: a non-finite or negative statistic"));
+    let (mean, var, count) = (next(), next(), next()[0]);
+    trainer.obs_rms = RunningMeanStd::from_state(mean, var, count).ok_or_else(|| bad("obs_rms"))?;
+    let (mean, var, count) = (next(), next(), next()[0]);
+    let rms = RunningMeanStd::from_state(mean, var, count).ok_or_else(|| bad("ret_rms"))?;
+    trainer.reward_scaler =
+        RewardScaler::from_state(rms, next()).ok_or_else(|| bad("ret_rms.returns"))?;
+    Ok(())
 }

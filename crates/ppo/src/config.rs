@@ -85,11 +85,30 @@ pub struct PpoConfig {
     pub vf_coef: f64,
     /// max_grad_norm: global gradient-norm clip (default 0.5).
     pub max_grad_norm: f64,
+    /// anneal_lr: decay the learning rate linearly to 0 over the run,
+    /// `lr * (1 - (iteration - 1) / num_iterations)` as CleanRL (default false).
+    pub anneal_lr: bool,
+    /// norm_obs: normalise observations by their running mean and variance
+    /// (Gymnasium's `NormalizeObservation`; part of the policy: saved in
+    /// checkpoints, frozen at eval) and clip them to `[-clip_obs, clip_obs]`
+    /// (default false).
+    pub norm_obs: bool,
+    /// clip_obs: bound of the normalised observations (default 10).
+    pub clip_obs: f64,
+    /// norm_reward: divide rewards by the running std of the discounted
+    /// return (Gymnasium's `NormalizeReward`) and clip them to
+    /// `[-clip_reward, clip_reward]`; the reported returns stay the task's
+    /// (default false).
+    pub norm_reward: bool,
+    /// clip_reward: bound of the scaled rewards (default 10).
+    pub clip_reward: f64,
     /// hidden: width of the two hidden layers of actor and critic (default 64).
     pub hidden: usize,
     /// eval_envs: fresh envs for the deterministic evaluation (default 64).
     pub eval_envs: usize,
-    /// eval_steps: control steps of the deterministic evaluation (default 500).
+    /// eval_steps: control steps of the deterministic evaluation; 0: the
+    /// task's episode limit (500 for cartpole, 1000 for inverted_pendulum)
+    /// (default 0).
     pub eval_steps: usize,
     /// precision: physics precision, "f32" or "f64" (default "f32").
     pub precision: PrecisionName,
@@ -114,9 +133,14 @@ impl Default for PpoConfig {
             ent_coef: 0.0,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
+            anneal_lr: false,
+            norm_obs: false,
+            clip_obs: 10.0,
+            norm_reward: false,
+            clip_reward: 10.0,
             hidden: 64,
             eval_envs: 64,
-            eval_steps: 500,
+            eval_steps: 0,
             precision: PrecisionName::F32,
         }
     }
@@ -217,7 +241,6 @@ impl PpoConfig {
             ("update_epochs", self.update_epochs),
             ("hidden", self.hidden),
             ("eval_envs", self.eval_envs),
-            ("eval_steps", self.eval_steps),
         ];
         for (param, v) in positive {
             if v == 0 {
@@ -257,6 +280,8 @@ impl PpoConfig {
             ("learning_rate", self.learning_rate),
             ("max_grad_norm", self.max_grad_norm),
             ("clip_coef", self.clip_coef),
+            ("clip_obs", self.clip_obs),
+            ("clip_reward", self.clip_reward),
         ];
         for (param, v) in finite_positive {
             if !(v.is_finite() && v > 0.0) {

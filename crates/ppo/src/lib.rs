@@ -2,7 +2,9 @@
 //! environments: rollout storage `[num_steps][num_envs]`, GAE with
 //! termination and truncation kept apart, the clipped surrogate with
 //! per-minibatch advantage normalisation, value clipping, entropy bonus,
-//! global-norm gradient clipping and Adam, in minibatch epochs.
+//! global-norm gradient clipping and Adam, in minibatch epochs; optionally
+//! CleanRL's observation normalisation, reward scaling and learning-rate
+//! annealing ([`normalize`]).
 //!
 //! Every random number comes from a [`horde_rng::Key`] derived from the seed
 //! (init, env resets, action noise, minibatch shuffles, eval), so a seed and a
@@ -15,6 +17,7 @@ pub mod loss;
 pub mod memory;
 pub mod metrics;
 pub mod net;
+pub mod normalize;
 pub mod train;
 
 pub use config::{ConfigError, PpoConfig, PrecisionName};

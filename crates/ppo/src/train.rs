@@ -10,6 +10,7 @@ use crate::gae::{compute_gae, GaeInput};
 use crate::loss::LossCoefs;
 use crate::metrics::IterationRecord;
 use crate::net::{Net, NetWorkspaces};
+use crate::normalize::{RewardScaler, RunningMeanStd};
 use horde_env::{BatchEnv, EnvConfig, Precision};
 use horde_rng::Key;
 use std::time::Instant;
@@ -123,6 +124,14 @@ pub struct Trainer {
     env: Box<dyn BatchEnv>,
     /// The actor-critic and its optimiser state.
     pub net: Net,
+    /// Running statistics of the raw observations (updated only with
+    /// `norm_obs`; part of the policy, saved in checkpoints).
+    pub obs_rms: RunningMeanStd,
+    /// The reward scaler's state (used only with `norm_reward`).
+    pub reward_scaler: RewardScaler,
+    /// The policy's view of the envs' current observations: `env.obs()`,
+    /// normalised by `obs_rms` with `norm_obs`.
+    cur_obs: Vec<f32>,
     ws: NetWorkspaces,
     ro: Rollout,
     perm: Vec<usize>,
@@ -170,7 +179,7 @@ impl Trainer {
         let len = n * t;
         let mbs = cfg.minibatch_size();
         let ws = NetWorkspaces::new(&net, n.max(cfg.eval_envs), mbs);
-        Ok(Trainer {
+        let mut trainer = Trainer {
             ro: Rollout {
                 obs: vec![0.0; len * obs_dim],
                 actions: vec![0.0; len * act_dim],
@@ -194,13 +203,35 @@ impl Trainer {
             keys,
             env,
             net,
+            obs_rms: RunningMeanStd::new(obs_dim),
+            reward_scaler: RewardScaler::new(n),
+            cur_obs: vec![0.0; n * obs_dim],
             ws,
             obs_dim,
             act_dim,
             iteration: 0,
             env_steps: 0,
             records: Vec::new(),
-        })
+        };
+        trainer.observe_env(true);
+        Ok(trainer)
+    }
+
+    /// Sets the policy's view of the envs' observations from `env.obs()`:
+    /// with `norm_obs`, first merges them into `obs_rms` (when `update`),
+    /// then normalises them. Called after every reset and step; without
+    /// `update` after a checkpoint restore (whose statistics already hold
+    /// these observations).
+    pub(crate) fn observe_env(&mut self, update: bool) {
+        let n = self.cfg.num_envs;
+        observe(
+            &self.cfg,
+            &mut self.obs_rms,
+            update,
+            self.env.obs(),
+            n,
+            &mut self.cur_obs,
+        );
     }
 
     /// The run's random keys as they stand (the carried key advances with
@@ -295,19 +326,24 @@ impl Trainer {
         let (n, od, ad) = (self.cfg.num_envs, self.obs_dim, self.act_dim);
         let (mut ep_sum, mut ep_len, mut ep_count) = (0.0f64, 0.0f64, 0usize);
         let Trainer {
+            cfg,
             env,
             net,
             ws,
             ro,
             keys,
+            obs_rms,
+            reward_scaler,
+            cur_obs,
             ..
         } = self;
-        for t in 0..self.cfg.num_steps {
+        let cfg = &*cfg;
+        for t in 0..cfg.num_steps {
             let (key, action_key, reset_key) = keys.key.split3();
             keys.key = key;
             let base = t * n;
             let obs_t = &mut ro.obs[base * od..(base + n) * od];
-            obs_t.copy_from_slice(env.obs());
+            obs_t.copy_from_slice(cur_obs);
             let obs_t = &*obs_t;
             let (a_ws, c_ws) = ws.split_infer(net, n);
             let values_t = &mut ro.values[base..base + n];
@@ -329,6 +365,11 @@ impl Trainer {
                     rewards_t.copy_from_slice(step.reward);
                     terminated_t.copy_from_slice(step.terminated);
                     truncated_t.copy_from_slice(step.truncated);
+                    if cfg.norm_reward {
+                        let ended = |i: usize| step.terminated[i] || step.truncated[i];
+                        reward_scaler.scale(rewards_t, ended, cfg.gamma, cfg.clip_reward);
+                    }
+                    observe(cfg, obs_rms, true, step.obs, n, cur_obs);
                     trunc_idx.clear();
                     trunc_obs.clear();
                     let (mut sum, mut len, mut count) = (0.0f64, 0.0f64, 0usize);
@@ -342,6 +383,9 @@ impl Trainer {
                             trunc_idx.push(i);
                             trunc_obs.extend_from_slice(&step.final_obs[i * od..(i + 1) * od]);
                         }
+                    }
+                    if cfg.norm_obs {
+                        obs_rms.normalize(trunc_obs, cfg.clip_obs);
                     }
                     final_values_t.fill(0.0);
                     Ok((sum, len, count))
@@ -362,9 +406,8 @@ impl Trainer {
             }
             on_frame(&**env, &ro.terminated[base..base + n]);
         }
-        let obs = self.env.obs();
         self.net
-            .critic_values(&mut self.ws, obs, n, &mut self.ro.last_values)?;
+            .critic_values(&mut self.ws, &self.cur_obs, n, &mut self.ro.last_values)?;
         Ok((ep_sum, ep_len, ep_count))
     }
     // endregion
@@ -402,7 +445,14 @@ impl Trainer {
             ent_coef: cfg.ent_coef as f32,
             vf_coef: cfg.vf_coef as f32,
         };
-        let lr = cfg.learning_rate as f32;
+        // CleanRL: `frac = 1 - (iteration - 1) / num_iterations`, iteration
+        // 1-based, at the start of each iteration.
+        let lr = if cfg.anneal_lr {
+            let frac = 1.0 - self.iteration as f64 / cfg.num_iterations() as f64;
+            (frac * cfg.learning_rate) as f32
+        } else {
+            cfg.learning_rate as f32
+        };
         let max_norm = cfg.max_grad_norm as f32;
         let (key, mut update_key) = self.keys.key.split();
         self.keys.key = key;
@@ -455,7 +505,7 @@ impl Trainer {
     // endregion
 
     /// Deterministic evaluation: the mean action on `eval_envs` fresh envs
-    /// for up to `eval_steps` control steps; the mean return (the sum of the
+    /// for up to `eval_steps` control steps (0: the task's episode limit); the mean return (the sum of the
     /// task's rewards of each env's first episode, the terminating step
     /// included, up to the task's episode limit: for cartpole, the steps
     /// survived). `on_frame` sees every step.
@@ -466,6 +516,7 @@ impl Trainer {
         evaluate_policy(
             &self.cfg,
             &self.net,
+            &self.obs_rms,
             &mut self.ws,
             self.keys.eval_key,
             on_frame,
@@ -493,7 +544,14 @@ impl Trainer {
             self.env.nq(),
         );
         crate::memory::Estimate { parts: vec![part] }.check()?;
-        evaluate_policy(&cfg, &self.net, &mut self.ws, self.keys.eval_key, on_frame)
+        evaluate_policy(
+            &cfg,
+            &self.net,
+            &self.obs_rms,
+            &mut self.ws,
+            self.keys.eval_key,
+            on_frame,
+        )
     }
 }
 
@@ -525,9 +583,32 @@ pub struct TrainBatch<'a> {
     pub values: &'a [f32],
 }
 
+/// The policy's input from raw observations `raw` (`[n * obs_dim]`) into
+/// `out`: with `norm_obs`, merged into `rms` (when `update`) and normalised;
+/// else copied.
+fn observe(
+    cfg: &PpoConfig,
+    rms: &mut RunningMeanStd,
+    update: bool,
+    raw: &[f32],
+    n: usize,
+    out: &mut [f32],
+) {
+    out.copy_from_slice(raw);
+    if cfg.norm_obs {
+        if update {
+            rms.update(raw, n);
+        }
+        rms.normalize(out, cfg.clip_obs);
+    }
+}
+
+/// The deterministic evaluation of `net` (observations normalised by the
+/// frozen `obs_rms` with `norm_obs`).
 pub(crate) fn evaluate_policy(
     cfg: &PpoConfig,
     net: &Net,
+    obs_rms: &RunningMeanStd,
     ws: &mut NetWorkspaces,
     eval_key: Key,
     on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
@@ -542,8 +623,15 @@ pub(crate) fn evaluate_policy(
     let mut obs = vec![0.0f32; n * env.obs_dim()];
     let mut terminated = vec![false; n];
     on_frame(&*env, &terminated);
-    for _ in 0..cfg.eval_steps {
+    let steps = match cfg.eval_steps {
+        0 => env.max_episode_steps() as usize,
+        s => s,
+    };
+    for _ in 0..steps {
         obs.copy_from_slice(env.obs());
+        if cfg.norm_obs {
+            obs_rms.normalize(&mut obs, cfg.clip_obs);
+        }
         net.policy_mean(ws, &obs, n, &mut mean)?;
         let step = env.step(&mean);
         terminated.copy_from_slice(step.terminated);
