@@ -17,6 +17,10 @@ pub struct HyperArgs {
     /// Task to train [default: cartpole].
     #[arg(long)]
     pub task: Option<String>,
+    /// A task parameter, `name=value` (Gymnasium's keyword arguments, e.g.
+    /// `reset_noise_scale=0.1`; TOML: a `[task_params]` table); repeatable.
+    #[arg(long = "task-param", value_name = "NAME=VALUE")]
+    pub task_param: Vec<String>,
     /// Parallel environments [default: 64].
     #[arg(long)]
     pub num_envs: Option<usize>,
@@ -56,13 +60,31 @@ pub struct HyperArgs {
     /// Global gradient-norm clip [default: 0.5].
     #[arg(long)]
     pub max_grad_norm: Option<f64>,
+    /// Decay the learning rate linearly to 0 (`--anneal-lr` or
+    /// `--anneal-lr false`) [default: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub anneal_lr: Option<bool>,
+    /// Normalise observations by their running mean and variance (saved
+    /// with the policy) [default: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub norm_obs: Option<bool>,
+    /// Bound of the normalised observations [default: 10].
+    #[arg(long)]
+    pub clip_obs: Option<f64>,
+    /// Scale rewards by the running discounted return's std [default: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub norm_reward: Option<bool>,
+    /// Bound of the scaled rewards [default: 10].
+    #[arg(long)]
+    pub clip_reward: Option<f64>,
     /// Hidden layer width [default: 64].
     #[arg(long)]
     pub hidden: Option<usize>,
     /// Envs of the deterministic evaluation [default: 64].
     #[arg(long)]
     pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation [default: 500].
+    /// Control steps of the deterministic evaluation (0: the task's episode
+    /// limit, 500 for cartpole) [default: 0].
     #[arg(long)]
     pub eval_steps: Option<usize>,
     /// Physics precision: f32 or f64 [default: f32].
@@ -88,13 +110,17 @@ impl HyperArgs {
             Some(p) => PpoConfig::from_toml_file(p)?,
             None => PpoConfig::default(),
         };
-        self.apply_flags(&mut c);
+        self.apply_flags(&mut c)?;
         c.validate()?;
         Ok(c)
     }
 
-    /// Sets every given flag in `c`.
-    pub fn apply_flags(&self, c: &mut PpoConfig) {
+    /// Sets every given flag in `c` (an error for a malformed
+    /// `--task-param`).
+    pub fn apply_flags(&self, c: &mut PpoConfig) -> Result<()> {
+        for p in &self.task_param {
+            horde_env::task::parse_param(p, &mut c.task_params).map_err(anyhow::Error::msg)?;
+        }
         macro_rules! apply {
             ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { c.$f = v; } )* };
         }
@@ -113,11 +139,17 @@ impl HyperArgs {
             ent_coef,
             vf_coef,
             max_grad_norm,
+            anneal_lr,
+            norm_obs,
+            clip_obs,
+            norm_reward,
+            clip_reward,
             hidden,
             eval_envs,
             eval_steps,
             precision
         );
+        Ok(())
     }
 }
 
@@ -188,9 +220,9 @@ fn resume_config(hyper: &HyperArgs, path: &std::path::Path) -> Result<PpoConfig>
         config: None,
         ..hyper.clone()
     };
-    flags.apply_flags(&mut given);
+    flags.apply_flags(&mut given)?;
     let mut with_flags = stored.clone();
-    flags.apply_flags(&mut with_flags);
+    flags.apply_flags(&mut with_flags)?;
     let from_flags: Vec<String> = with_flags
         .differences(&stored)
         .into_iter()
