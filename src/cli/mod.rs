@@ -46,7 +46,6 @@ pub mod train;
 pub mod wallclock;
 
 use anyhow::{bail, Context};
-use horde_ppo::PpoConfig;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -275,27 +274,4 @@ pub fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> 
         b = b.num_threads(t);
     }
     Ok(b.build()?)
-}
-
-/// The evaluation flags of `horde tradeoff` and `horde seeds`.
-#[derive(clap::Args, Debug)]
-pub struct EvalArgs {
-    /// Envs of the deterministic evaluation [default: 64].
-    #[arg(long)]
-    pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation [default: 500].
-    #[arg(long)]
-    pub eval_steps: Option<usize>,
-}
-
-impl EvalArgs {
-    /// Sets the given eval sizes in `cfg` (the others stay as they are).
-    pub fn apply(&self, cfg: &mut PpoConfig) {
-        if let Some(e) = self.eval_envs {
-            cfg.eval_envs = e;
-        }
-        if let Some(e) = self.eval_steps {
-            cfg.eval_steps = e;
-        }
-    }
 }

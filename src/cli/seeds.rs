@@ -12,24 +12,9 @@ pub struct Args {
     /// Seeds to train: comma-separated seeds or inclusive ranges (0-19, 0,3,7, 0-4,10-14).
     #[arg(long, default_value = "0-9")]
     pub seeds: String,
-    /// Task to train [default: cartpole, or the --config file's].
-    #[arg(long)]
-    pub task: Option<String>,
-    /// Parallel envs [default: 64, or the --config file's].
-    #[arg(long)]
-    pub num_envs: Option<usize>,
-    /// Rollout length per iteration [default: 128, or the --config file's].
-    #[arg(long)]
-    pub num_steps: Option<usize>,
-    /// Env-step budget of every run [default: 300000, or the --config file's].
-    #[arg(long)]
-    pub total_steps: Option<usize>,
+    /// Every PPO hyperparameter but `seed` (as for `horde train`).
     #[command(flatten)]
-    pub eval: super::EvalArgs,
-    /// TOML file with PPO hyperparameters (as for `horde train --config`);
-    /// the flags above override it.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub hyper: super::train::HyperArgs<super::train::NoSeed>,
     /// Worker threads (results do not depend on it) [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
@@ -62,22 +47,13 @@ pub fn run(args: Args) -> Result<()> {
             ("--curve-plot", args.curve_plot.as_deref()),
         ],
         &[
-            ("--config", args.config.as_deref()),
+            ("--config", args.hyper.config.as_deref()),
             ("--compare", args.compare.as_deref()),
         ],
         &[],
     )?;
     let seeds = parse_seeds(&args.seeds).context("--seeds")?;
-    let mut base =
-        super::sweep::base_config(args.config.as_deref(), args.task.as_deref(), args.num_steps)?;
-    if let Some(n) = args.num_envs {
-        base.num_envs = n;
-    }
-    if let Some(b) = args.total_steps {
-        base.total_steps = b;
-    }
-    args.eval.apply(&mut base);
-    base.validate()?;
+    let base = args.hyper.resolve()?;
     let compare = match &args.compare {
         Some(p) => {
             let text =

@@ -7,15 +7,11 @@
 use anyhow::Result;
 use horde_lab::experiments::{self, SweepMeasurement, SweepStage};
 use horde_lab::sweep_analysis::SweepReport;
-use horde_ppo::PpoConfig;
 use std::path::PathBuf;
 
 /// Arguments of `horde sweep`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task to train [default: cartpole, or the --config file's].
-    #[arg(long)]
-    pub task: Option<String>,
     /// Comma-separated num_envs values to measure.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256,1024,4096")]
     pub num_envs: Vec<usize>,
@@ -32,13 +28,10 @@ pub struct Args {
     /// processes.
     #[arg(long, default_value_t = 32768)]
     pub sample_steps: usize,
-    /// Rollout length per iteration [default: 128, or the --config file's].
-    #[arg(long)]
-    pub num_steps: Option<usize>,
-    /// TOML file with PPO hyperparameters (as for `horde train --config`);
-    /// num_envs and total_steps are set by the sweep.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    /// Every PPO hyperparameter but `num_envs` and `total_steps`, which
+    /// the sweep sets per point (as for `horde train`).
+    #[command(flatten)]
+    pub hyper: super::train::HyperArgs<super::train::NoNumEnvsOrBudget>,
     /// Worker threads [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
@@ -53,36 +46,16 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// The base config of a sweep, tradeoff or seeds run: defaults, then the
-/// --config file, then the task and num_steps flags.
-pub fn base_config(
-    config: Option<&std::path::Path>,
-    task: Option<&str>,
-    num_steps: Option<usize>,
-) -> Result<PpoConfig> {
-    let mut c = match config {
-        Some(p) => PpoConfig::from_toml_file(p)?,
-        None => PpoConfig::default(),
-    };
-    if let Some(t) = task {
-        c.task = t.to_string();
-    }
-    if let Some(t) = num_steps {
-        c.num_steps = t;
-    }
-    Ok(c)
-}
-
 pub fn run(args: Args) -> Result<()> {
     super::check_paths(
         &[
             ("--json", args.json.as_deref()),
             ("--plot", args.plot.as_deref()),
         ],
-        &[("--config", args.config.as_deref())],
+        &[("--config", args.hyper.config.as_deref())],
         &[],
     )?;
-    let base = base_config(args.config.as_deref(), args.task.as_deref(), args.num_steps)?;
+    let base = args.hyper.resolve_unchecked()?;
     // Every point is validated before any is measured.
     experiments::plan_sweep(
         &base,

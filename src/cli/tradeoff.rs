@@ -10,28 +10,14 @@ use std::path::PathBuf;
 /// Arguments of `horde tradeoff`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task to train [default: cartpole, or the --config file's].
-    #[arg(long)]
-    pub task: Option<String>,
     /// Comma-separated num_envs values, one training run each.
     #[arg(long, value_delimiter = ',', default_value = "16,64,256,1024")]
     pub num_envs: Vec<usize>,
-    /// Env-step budget of every run (whole iterations only: a run takes
-    /// total_steps / (num_envs * num_steps) iterations).
-    #[arg(long, default_value_t = 300_000)]
-    pub total_steps: usize,
-    /// Seed of every run.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Rollout length per iteration [default: 128, or the --config file's].
-    #[arg(long)]
-    pub num_steps: Option<usize>,
+    /// Every PPO hyperparameter but `num_envs` (as for `horde train`);
+    /// `total_steps` is every run's budget (whole iterations only: a run
+    /// takes total_steps / (num_envs * num_steps) iterations).
     #[command(flatten)]
-    pub eval: super::EvalArgs,
-    /// TOML file with PPO hyperparameters (as for `horde train --config`);
-    /// the flags above override it.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub hyper: super::train::HyperArgs<super::train::NoNumEnvs>,
     /// Worker threads (results do not depend on it) [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
@@ -52,14 +38,10 @@ pub fn run(args: Args) -> Result<()> {
             ("--json", args.json.as_deref()),
             ("--plot", args.plot.as_deref()),
         ],
-        &[("--config", args.config.as_deref())],
+        &[("--config", args.hyper.config.as_deref())],
         &[],
     )?;
-    let mut base =
-        super::sweep::base_config(args.config.as_deref(), args.task.as_deref(), args.num_steps)?;
-    base.total_steps = args.total_steps;
-    base.seed = args.seed;
-    args.eval.apply(&mut base);
+    let base = args.hyper.resolve_unchecked()?;
     // Every run is validated before any is trained: a budget smaller than one
     // iteration at some num_envs is rejected here, naming that num_envs.
     experiments::plan_tradeoff(&base, &args.num_envs)?;
@@ -71,7 +53,7 @@ pub fn run(args: Args) -> Result<()> {
             if !args.quiet {
                 errp!(
                     "num_envs {n:>6}: training {} iterations of {} env steps ... ",
-                    args.total_steps / (n * base.num_steps),
+                    base.total_steps / (n * base.num_steps),
                     n * base.num_steps
                 );
             }
@@ -89,7 +71,7 @@ pub fn run(args: Args) -> Result<()> {
         anyhow::Ok(out)
     })?;
     let device = experiments::local_device();
-    let notes = experiments::budget_notes(&runs, args.total_steps);
+    let notes = experiments::budget_notes(&runs, base.total_steps);
     let meta = serde_json::json!({
         "horde_version": env!("CARGO_PKG_VERSION"),
         "device": device,
@@ -106,8 +88,8 @@ pub fn run(args: Args) -> Result<()> {
     let rows: Vec<_> = runs.iter().map(TradeoffRun::row).collect();
     let report = TradeoffReport::new(
         &base.task,
-        args.total_steps as u64,
-        args.seed,
+        base.total_steps as u64,
+        base.seed,
         None,
         meta,
         &rows,
@@ -118,7 +100,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     outln!(
         "({} on {device}, {threads} threads, seed {}; gradient updates = iterations x {} epochs x {} minibatches)",
-        base.task, args.seed, base.update_epochs, base.num_minibatches
+        base.task, base.seed, base.update_epochs, base.num_minibatches
     );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report)? + "\n";

@@ -3,152 +3,192 @@
 
 use anyhow::{bail, Result};
 use horde_lab::sweep_analysis::fmt_rate;
-use horde_ppo::{checkpoint, PpoConfig, PrecisionName, Trainer};
+use horde_ppo::{checkpoint, PpoConfig, Trainer};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Every hyperparameter as a flag (each overrides the --config file, which
-/// overrides the defaults). The config used is written into the --json file.
-#[derive(clap::Args, Clone, Debug, Default)]
-pub struct HyperArgs {
-    /// Task to train [default: cartpole].
-    #[arg(long)]
-    pub task: Option<String>,
-    /// A task parameter, `name=value` (Gymnasium's keyword arguments, e.g.
-    /// `reset_noise_scale=0.1`; TOML: a `[task_params]` table); repeatable.
-    #[arg(long = "task-param", value_name = "NAME=VALUE")]
+/// Every hyperparameter as a flag: the flags are [`PpoConfig`]'s own (clap
+/// reads the struct that serde reads: its doc comments are the help, its
+/// `Default` the defaults shown), less those in `S::EXCEPT` (an
+/// experiment's own flag of the same name, e.g. `horde sweep --num-envs
+/// 16,64`). A flag given overrides the --config file, which overrides the
+/// defaults. The config used is written into the --json file.
+#[derive(Clone, Debug, Default)]
+pub struct HyperArgs<S: Except = AllFlags> {
+    /// (key, value as given) of every hyperparameter flag on the command
+    /// line, in declaration order.
+    pub given: Vec<(String, String)>,
+    /// `--task-param NAME=VALUE`, in order.
     pub task_param: Vec<String>,
-    /// Parallel environments [default: 64].
-    #[arg(long)]
-    pub num_envs: Option<usize>,
-    /// Rollout length per iteration [default: 128].
-    #[arg(long)]
-    pub num_steps: Option<usize>,
-    /// Env-step budget [default: 300000].
-    #[arg(long)]
-    pub total_steps: Option<usize>,
-    /// Seed of every random key [default: 0].
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Adam learning rate [default: 3e-4].
-    #[arg(long, visible_alias = "lr")]
-    pub learning_rate: Option<f64>,
-    /// Discount [default: 0.99].
-    #[arg(long)]
-    pub gamma: Option<f64>,
-    /// GAE lambda [default: 0.95].
-    #[arg(long)]
-    pub gae_lambda: Option<f64>,
-    /// Minibatches per epoch [default: 4].
-    #[arg(long)]
-    pub num_minibatches: Option<usize>,
-    /// Epochs per iteration [default: 4].
-    #[arg(long)]
-    pub update_epochs: Option<usize>,
-    /// Surrogate and value clipping [default: 0.2].
-    #[arg(long)]
-    pub clip_coef: Option<f64>,
-    /// Entropy bonus [default: 0].
-    #[arg(long)]
-    pub ent_coef: Option<f64>,
-    /// Value loss coefficient [default: 0.5].
-    #[arg(long)]
-    pub vf_coef: Option<f64>,
-    /// Global gradient-norm clip [default: 0.5].
-    #[arg(long)]
-    pub max_grad_norm: Option<f64>,
-    /// Decay the learning rate linearly to 0 (`--anneal-lr` or
-    /// `--anneal-lr false`) [default: false].
-    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-    pub anneal_lr: Option<bool>,
-    /// Normalise observations by their running mean and variance (saved
-    /// with the policy) [default: false].
-    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-    pub norm_obs: Option<bool>,
-    /// Bound of the normalised observations [default: 10].
-    #[arg(long)]
-    pub clip_obs: Option<f64>,
-    /// Scale rewards by the running discounted return's std [default: false].
-    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-    pub norm_reward: Option<bool>,
-    /// Bound of the scaled rewards [default: 10].
-    #[arg(long)]
-    pub clip_reward: Option<f64>,
-    /// Hidden layer width [default: 64].
-    #[arg(long)]
-    pub hidden: Option<usize>,
-    /// Envs of the deterministic evaluation [default: 64].
-    #[arg(long)]
-    pub eval_envs: Option<usize>,
-    /// Control steps of the deterministic evaluation (0: the task's episode
-    /// limit, 500 for cartpole) [default: 0].
-    #[arg(long)]
-    pub eval_steps: Option<usize>,
-    /// Physics precision: f32 or f64 [default: f32].
-    #[arg(long, value_parser = parse_precision)]
-    pub precision: Option<PrecisionName>,
-    /// TOML file with any of the hyperparameters above (snake_case keys).
-    #[arg(long)]
+    /// `--config FILE.toml`.
     pub config: Option<PathBuf>,
+    except: std::marker::PhantomData<S>,
 }
 
-fn parse_precision(s: &str) -> Result<PrecisionName, String> {
-    match s {
-        "f32" => Ok(PrecisionName::F32),
-        "f64" => Ok(PrecisionName::F64),
-        _ => Err(format!("expected f32 or f64, got {s:?}")),
+/// Which of [`PpoConfig`]'s flags a command leaves out.
+pub trait Except: Clone + std::fmt::Debug + Default + Send + Sync + 'static {
+    /// Config keys without a flag.
+    const EXCEPT: &'static [&'static str];
+}
+
+/// Every hyperparameter flag (`horde train`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AllFlags;
+impl Except for AllFlags {
+    const EXCEPT: &'static [&'static str] = &[];
+}
+
+/// All but `num_envs` (`horde sweep`, `horde tradeoff`: a list there).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoNumEnvs;
+impl Except for NoNumEnvs {
+    const EXCEPT: &'static [&'static str] = &["num_envs"];
+}
+
+/// All but `num_envs` and `total_steps` (`horde sweep` sets both per point).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoNumEnvsOrBudget;
+impl Except for NoNumEnvsOrBudget {
+    const EXCEPT: &'static [&'static str] = &["num_envs", "total_steps"];
+}
+
+/// All but `seed` (`horde seeds`: `--seeds 0-9` there).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoSeed;
+impl Except for NoSeed {
+    const EXCEPT: &'static [&'static str] = &["seed"];
+}
+
+/// The hyperparameter flags: [`PpoConfig`]'s clap arguments, less `EXCEPT`.
+fn config_args(except: &[&str]) -> Vec<clap::Arg> {
+    use clap::Args as _;
+    PpoConfig::augment_args(clap::Command::new("config"))
+        .get_arguments()
+        .filter(|a| !except.contains(&a.get_id().as_str()))
+        .cloned()
+        .collect()
+}
+
+impl<S: Except> clap::Args for HyperArgs<S> {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        cmd.args(config_args(S::EXCEPT))
+            .arg(
+                clap::Arg::new("task_param")
+                    .long("task-param")
+                    .value_name("NAME=VALUE")
+                    .action(clap::ArgAction::Append)
+                    .help(
+                        "A task parameter (Gymnasium's keyword arguments, e.g. \
+                         `reset_noise_scale=0.1`; TOML: a `[task_params]` table); repeatable",
+                    ),
+            )
+            .arg(
+                clap::Arg::new("config")
+                    .long("config")
+                    .value_name("FILE.toml")
+                    .value_parser(clap::value_parser!(PathBuf))
+                    .help("TOML file with any of the hyperparameters above (snake_case keys)"),
+            )
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
     }
 }
 
-impl HyperArgs {
-    /// Defaults, then the --config file, then the flags.
+impl<S: Except> clap::FromArgMatches for HyperArgs<S> {
+    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        let mut h = HyperArgs::<S>::default();
+        h.update_from_arg_matches(m)?;
+        Ok(h)
+    }
+
+    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
+        for a in config_args(S::EXCEPT) {
+            let id = a.get_id().as_str();
+            if m.value_source(id) != Some(clap::parser::ValueSource::CommandLine) {
+                continue;
+            }
+            if let Some(raw) = m.get_raw(id).and_then(|mut v| v.next_back()) {
+                self.given
+                    .push((id.to_string(), raw.to_string_lossy().into_owned()));
+            }
+        }
+        if let Some(v) = m.get_many::<String>("task_param") {
+            self.task_param.extend(v.cloned());
+        }
+        if let Some(p) = m.get_one::<PathBuf>("config") {
+            self.config = Some(p.clone());
+        }
+        Ok(())
+    }
+}
+
+impl<S: Except> HyperArgs<S> {
+    /// Whether the flag of config key `key` was given.
+    pub fn has(&self, key: &str) -> bool {
+        self.given.iter().any(|(k, _)| k == key)
+    }
+
+    /// Defaults, then the --config file, then the flags; validated.
     pub fn resolve(&self) -> Result<PpoConfig> {
+        let c = self.resolve_unchecked()?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// [`HyperArgs::resolve`] without the validation (for a base config
+    /// whose sizes an experiment sets per point, and validates there).
+    pub fn resolve_unchecked(&self) -> Result<PpoConfig> {
         let mut c = match &self.config {
             Some(p) => PpoConfig::from_toml_file(p)?,
             None => PpoConfig::default(),
         };
         self.apply_flags(&mut c)?;
-        c.validate()?;
         Ok(c)
     }
 
-    /// Sets every given flag in `c` (an error for a malformed
-    /// `--task-param`).
+    /// Sets every given flag in `c` (clap has checked each value's type; an
+    /// error for a malformed `--task-param`).
     pub fn apply_flags(&self, c: &mut PpoConfig) -> Result<()> {
         for p in &self.task_param {
             horde_env::task::parse_param(p, &mut c.task_params).map_err(anyhow::Error::msg)?;
         }
-        macro_rules! apply {
-            ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { c.$f = v; } )* };
+        if self.given.is_empty() {
+            return Ok(());
         }
-        apply!(
-            task,
-            num_envs,
-            num_steps,
-            total_steps,
-            seed,
-            learning_rate,
-            gamma,
-            gae_lambda,
-            num_minibatches,
-            update_epochs,
-            clip_coef,
-            ent_coef,
-            vf_coef,
-            max_grad_norm,
-            anneal_lr,
-            norm_obs,
-            clip_obs,
-            norm_reward,
-            clip_reward,
-            hidden,
-            eval_envs,
-            eval_steps,
-            precision
-        );
+        let mut v = serde_json::to_value(&*c)?;
+        let obj = v
+            .as_object_mut()
+            .ok_or_else(|| anyhow::anyhow!("config is not an object"))?;
+        for (k, raw) in &self.given {
+            // the value in the config's own JSON type
+            use serde_json::Value;
+            let flag = || format!("--{} {raw}", k.replace('_', "-"));
+            let value = match obj.get(k) {
+                Some(Value::String(_)) => Value::String(raw.clone()),
+                Some(Value::Bool(_)) => Value::Bool(
+                    raw.parse()
+                        .map_err(|_| anyhow::anyhow!("{}: expected true or false", flag()))?,
+                ),
+                Some(Value::Number(n)) if n.is_u64() => Value::from(
+                    raw.parse::<u64>()
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", flag()))?,
+                ),
+                Some(Value::Number(_)) => raw
+                    .parse::<f64>()
+                    .ok()
+                    .and_then(serde_json::Number::from_f64)
+                    .map(Value::Number)
+                    .ok_or_else(|| anyhow::anyhow!("{}: expected a finite number", flag()))?,
+                _ => anyhow::bail!("{}: not a hyperparameter", flag()),
+            };
+            obj.insert(k.clone(), value);
+        }
+        *c = serde_json::from_value(v)?;
         Ok(())
     }
 }
@@ -362,7 +402,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
     // when more than 5 % of it is left unused (as `horde tradeoff` does).
     let run_steps = total * cfg.batch_size();
     let short = (run_steps as f64) < 0.95 * cfg.total_steps as f64;
-    if !args.quiet && cfg.total_steps != run_steps && (args.hyper.total_steps.is_some() || short) {
+    if !args.quiet && cfg.total_steps != run_steps && (args.hyper.has("total_steps") || short) {
         errln!(
             "note: total_steps {} is not a whole number of iterations of num_envs x num_steps = \
              {} env steps: training runs {total} iteration{} = {} env steps",
@@ -552,5 +592,131 @@ fn wrote(args: &Args) -> String {
         "nothing was written (no --save, --json or --record)".into()
     } else {
         format!("wrote {}", files.join(", "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(clap::Parser, Debug)]
+    struct Train {
+        #[command(flatten)]
+        hyper: HyperArgs,
+    }
+
+    #[derive(clap::Parser, Debug)]
+    struct Sweep {
+        #[arg(long, value_delimiter = ',')]
+        num_envs: Vec<usize>,
+        #[command(flatten)]
+        hyper: HyperArgs<NoNumEnvsOrBudget>,
+    }
+
+    fn train(args: &[&str]) -> Result<PpoConfig> {
+        let t = Train::try_parse_from(std::iter::once("train").chain(args.iter().copied()))?;
+        t.hyper.resolve_unchecked()
+    }
+
+    /// One source: every config key is a flag (but the task parameters,
+    /// which have `--task-param`), and the help shows `PpoConfig::default`'s
+    /// value.
+    #[test]
+    fn every_config_key_is_a_flag_with_the_structs_default() {
+        use clap::CommandFactory;
+        let mut cmd = Train::command();
+        let help = cmd.render_help().to_string();
+        let defaults = serde_json::to_value(PpoConfig::default()).unwrap();
+        for (k, v) in defaults.as_object().unwrap() {
+            let flag = format!("--{}", k.replace('_', "-"));
+            assert!(help.contains(&flag), "{flag} missing from\n{help}");
+            let shown = match v {
+                serde_json::Value::String(s) => s.clone(),
+                v => v.to_string(),
+            };
+            // f64 defaults are shown with Rust's Display (3e-4 as 0.0003)
+            let shown = v
+                .as_f64()
+                .filter(|_| !v.is_u64())
+                .map_or(shown, |x| x.to_string());
+            assert!(
+                help.contains(&format!("[default: {shown}]")),
+                "{flag}: [default: {shown}] missing from\n{help}"
+            );
+        }
+        assert!(help.contains("--task-param") && help.contains("--config"));
+        // no flag without a key
+        let keys: Vec<String> = defaults.as_object().unwrap().keys().cloned().collect();
+        for a in cmd.get_arguments() {
+            let id = a.get_id().as_str();
+            assert!(
+                keys.iter().any(|k| k == id) || ["task_param", "config", "help"].contains(&id),
+                "flag {id} is not a config key"
+            );
+        }
+    }
+
+    #[test]
+    fn flags_set_the_config_in_its_own_types() {
+        let c = train(&[
+            "--num-envs",
+            "8",
+            "--lr",
+            "1e-3",
+            "--anneal-lr",
+            "--norm-obs",
+            "false",
+            "--precision",
+            "f64",
+            "--task",
+            "reacher",
+            "--task-param",
+            "reward_dist_weight=2",
+            "--clip-obs",
+            ".5",
+        ])
+        .unwrap();
+        assert_eq!(c.num_envs, 8);
+        assert_eq!(c.learning_rate, 1e-3);
+        assert!(c.anneal_lr && !c.norm_obs);
+        assert_eq!(c.precision, horde_ppo::PrecisionName::F64);
+        assert_eq!(c.task, "reacher");
+        assert_eq!(c.clip_obs, 0.5);
+        assert_eq!(c.task_params["reward_dist_weight"], serde_json::json!(2));
+        // the others keep the defaults
+        let d = PpoConfig::default();
+        assert_eq!(
+            (c.gamma, c.num_steps, c.hidden),
+            (d.gamma, d.num_steps, d.hidden)
+        );
+        assert_eq!(train(&[]).unwrap(), d);
+        assert!(train(&["--num-envs", "x"]).is_err());
+        assert!(train(&["--precision", "f16"]).is_err());
+        assert!(train(&["--gamma", "inf"])
+            .unwrap_err()
+            .to_string()
+            .contains("finite"));
+    }
+
+    #[test]
+    fn flags_override_the_config_file_which_overrides_the_defaults() {
+        let dir = std::env::temp_dir().join(format!("horde-hyper-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("c.toml");
+        std::fs::write(&f, "num_envs = 4\nnum_steps = 16\ngamma = 0.9\n").unwrap();
+        let p = f.to_str().unwrap();
+        let c = train(&["--config", p, "--gamma", "0.5"]).unwrap();
+        assert_eq!((c.num_envs, c.num_steps, c.gamma), (4, 16, 0.5));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn experiments_leave_out_the_flags_they_set_themselves() {
+        let s =
+            Sweep::try_parse_from(["sweep", "--num-envs", "16,64", "--num-steps", "32"]).unwrap();
+        assert_eq!(s.num_envs, [16, 64]);
+        assert_eq!(s.hyper.resolve_unchecked().unwrap().num_steps, 32);
+        assert!(Sweep::try_parse_from(["sweep", "--total-steps", "100"]).is_err());
     }
 }

@@ -36,8 +36,6 @@ pub trait Task: Sized + Clone + Default + Send + Sync + 'static {
     /// Where the MJCF source comes from (for error messages), e.g.
     /// `assets/models/cartpole.xml`.
     const MJCF_FILE: &'static str;
-    /// Observation size per env.
-    const OBS_DIM: usize;
     /// Action size per env.
     const ACT_DIM: usize;
     /// Physics steps per control step.
@@ -66,6 +64,10 @@ pub trait Task: Sized + Clone + Default + Send + Sync + 'static {
     /// The episode return at which the task counts as solved (shown by the
     /// replay page and the tradeoff table), if the task has one.
     const SOLVE_RETURN: Option<f64> = None;
+
+    /// Observation size per env (it may depend on the parameters, e.g.
+    /// Gymnasium's `exclude_current_positions_from_observation`).
+    fn obs_dim(&self) -> usize;
 
     /// The task with the parameters `params` (the others at their
     /// defaults); an unknown name or a bad value is an error naming it.
@@ -97,7 +99,7 @@ pub trait Task: Sized + Clone + Default + Send + Sync + 'static {
     #[inline(always)]
     fn before_step<R: Real>(&self, _b: &Block<R>, _pre: &mut [R]) {}
 
-    /// Writes the observation (`OBS_DIM` lanes) of every world of the block.
+    /// Writes the observation ([`Task::obs_dim`] lanes) of every world of the block.
     fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]);
 
     /// The failure condition after the control step, per lane: a positive

@@ -164,7 +164,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             .map(|block| Scratch {
                 block,
                 act: vec![R::default(); T::ACT_DIM],
-                obs: vec![R::default(); T::OBS_DIM],
+                obs: vec![R::default(); task.obs_dim()],
                 pre: vec![R::default(); T::PRE_DIM],
                 terms: vec![R::default(); T::REWARD_TERMS.len()],
                 qpos: vec![0.0; model.nq],
@@ -178,8 +178,8 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             qvel: vec![R::default(); nblocks * model.nv],
             warm: vec![R::default(); nblocks * model.nv],
             slots: vec![SLOT0; padded],
-            obs: vec![0.0; padded * T::OBS_DIM],
-            final_obs: vec![0.0; padded * T::OBS_DIM],
+            obs: vec![0.0; padded * task.obs_dim()],
+            final_obs: vec![0.0; padded * task.obs_dim()],
             reward: vec![0.0; padded],
             // at least one per env, so that every chunk has a (maybe unused) slice
             reward_terms: vec![0.0; padded * T::REWARD_TERMS.len().max(1)],
@@ -242,7 +242,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
     /// If `env >= num_envs` or the slices are not `nq` / `nv` long.
     pub fn set_state(&mut self, env: usize, qpos: &[f64], qvel: &[f64]) {
         assert!(env < self.num_envs, "env {env} out of range");
-        let (nq, nv, od) = (self.model.nq, self.model.nv, T::OBS_DIM);
+        let (nq, nv, od) = (self.model.nq, self.model.nv, self.task.obs_dim());
         let (bi, l) = (env / R::LANES, env % R::LANES);
         let sc = &mut self.scratch[0];
         let b = &mut sc.block;
@@ -277,7 +277,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             });
         }
         self.for_chunks(actions, reset_key, |chunk| simd::dispatch(StepChunk(chunk)));
-        let (n, od) = (self.num_envs, T::OBS_DIM);
+        let (n, od) = (self.num_envs, self.task.obs_dim());
         Ok(StepView {
             obs: &self.obs[..n * od],
             reward: &self.reward[..n],
@@ -298,7 +298,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         F: Fn(Chunk<'_, T, R>) + Sync + Send,
     {
         let per = CHUNK_BLOCKS * R::LANES;
-        let od = T::OBS_DIM;
+        let od = self.task.obs_dim();
         let (nq, nv) = (self.model.nq, self.model.nv);
         let model = &self.model;
         let task = &self.task;
@@ -438,7 +438,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
     fn run(self) {
         let c = self.0;
         let lanes = R::LANES;
-        let (ad, od, nt) = (T::ACT_DIM, T::OBS_DIM, T::REWARD_TERMS.len());
+        let (ad, od, nt) = (T::ACT_DIM, c.task.obs_dim(), T::REWARD_TERMS.len());
         let task = c.task;
         let nblocks = c.nblocks();
         let sc = c.scratch;
@@ -550,7 +550,7 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
     fn run(self) {
         let c = self.chunk;
         let lanes = R::LANES;
-        let (od, nt) = (T::OBS_DIM, T::REWARD_TERMS.len());
+        let (od, nt) = (c.task.obs_dim(), T::REWARD_TERMS.len());
         let task = c.task;
         let nblocks = c.nblocks();
         let sc = c.scratch;
@@ -616,7 +616,7 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
     }
 
     fn obs_dim(&self) -> usize {
-        T::OBS_DIM
+        self.task.obs_dim()
     }
 
     fn act_dim(&self) -> usize {
@@ -650,7 +650,7 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
     }
 
     fn obs(&self) -> &[f32] {
-        &self.obs[..self.num_envs * T::OBS_DIM]
+        &self.obs[..self.num_envs * self.task.obs_dim()]
     }
 
     fn try_step(&mut self, actions: &[f32]) -> Result<StepView<'_>, EnvError> {

@@ -8,9 +8,12 @@
 //! observations against `resets[]`.
 
 use horde_env::episode::classify;
+use horde_env::tasks::half_cheetah::HalfCheetah;
+use horde_env::tasks::hopper::Hopper;
 use horde_env::tasks::inverted_double_pendulum::InvertedDoublePendulum;
 use horde_env::tasks::inverted_pendulum::InvertedPendulum;
 use horde_env::tasks::reacher::Reacher;
+use horde_env::tasks::walker2d::Walker2d;
 use horde_env::{Key, Task};
 use horde_physics::testing::{data_fixture, f64s};
 use horde_physics::{Data, Model};
@@ -51,7 +54,7 @@ fn replay<T: Task>(task: &T, name: &str) -> Errors {
         fx["max_episode_steps"].as_u64().unwrap() as u32,
         T::MAX_EPISODE_STEPS
     );
-    assert_eq!(fx["obs_dim"].as_u64().unwrap() as usize, T::OBS_DIM);
+    assert_eq!(fx["obs_dim"].as_u64().unwrap() as usize, task.obs_dim());
     let m = model::<T>();
     task.check_model(&m).unwrap();
     let nt = T::REWARD_TERMS.len();
@@ -61,8 +64,11 @@ fn replay<T: Task>(task: &T, name: &str) -> Errors {
     };
     let mut d = Data::<f64>::new(&m, 1).unwrap();
     let b = &mut d.blocks[0];
-    let (mut obs, mut pre, mut terms) =
-        (vec![0.0; T::OBS_DIM], vec![0.0; T::PRE_DIM], vec![0.0; nt]);
+    let (mut obs, mut pre, mut terms) = (
+        vec![0.0; task.obs_dim()],
+        vec![0.0; T::PRE_DIM],
+        vec![0.0; nt],
+    );
     let mut act = vec![0.0; T::ACT_DIM];
 
     // Reset observations: the state after Gymnasium's reset noise, observed
@@ -248,6 +254,159 @@ fn reacher_matches_gymnasium() {
     // The distance term alone (float64 in Gymnasium) to 1e-8.
     assert!(err.terms[0] <= 1e-8, "{err:?}");
     assert_eq!((err.terminated, err.truncated), (0, 6), "{err:?}");
+}
+
+#[test]
+fn half_cheetah_matches_gymnasium() {
+    let err = replay(&HalfCheetah::default(), "halfcheetah");
+    // Contacts (capsules on the plane) through the Newton solver, which
+    // converges fully; `reward_ctrl` is Gymnasium's float32 arithmetic.
+    check::<HalfCheetah>(&err, 1e-8, &["reward_ctrl"]);
+    assert!(err.terms[0] <= 1e-8, "{err:?}");
+    assert_eq!((err.terminated, err.truncated), (0, 0), "{err:?}");
+}
+
+#[test]
+fn hopper_matches_gymnasium() {
+    let err = replay(&Hopper::default(), "hopper");
+    check::<Hopper>(&err, 1e-8, &["reward_ctrl"]);
+    assert!(err.terms[0] <= 1e-8 && err.terms[2] == 0.0, "{err:?}");
+    // 16 falls in 300 steps: the healthy rule is exercised
+    assert_eq!((err.terminated, err.truncated), (16, 0), "{err:?}");
+}
+
+#[test]
+fn walker2d_matches_gymnasium() {
+    let err = replay(&Walker2d::default(), "walker2d");
+    check::<Walker2d>(&err, 1e-8, &["reward_ctrl"]);
+    assert!(err.terms[0] <= 1e-8 && err.terms[2] == 0.0, "{err:?}");
+    assert_eq!((err.terminated, err.truncated), (15, 0), "{err:?}");
+}
+
+/// With the x position in the observation, the observation is `qpos` then
+/// `qvel` whole: one longer, the rest unchanged.
+#[test]
+fn locomotion_observations_can_include_the_x_position() {
+    let params = |v: bool| {
+        horde_env::TaskParams::from_iter([(
+            "exclude_current_positions_from_observation".to_string(),
+            serde_json::json!(v),
+        )])
+    };
+    fn check_one<T: Task>(with_x: &T, default: &T, name: &str) {
+        assert_eq!(with_x.obs_dim(), default.obs_dim() + 1, "{name}");
+        let m = model::<T>();
+        let mut d = Data::<f64>::new(&m, 1).unwrap();
+        let b = &mut d.blocks[0];
+        let (q, v): (Vec<f64>, Vec<f64>) = (
+            (0..m.nq).map(|j| 0.1 * j as f64 + 0.3).collect(),
+            (0..m.nv).map(|j| 20.0 - 3.0 * j as f64).collect(),
+        );
+        b.set_world(0, &q, &v);
+        let (mut o1, mut o0) = (vec![0.0; with_x.obs_dim()], vec![0.0; default.obs_dim()]);
+        with_x.observe(b, &mut o1);
+        default.observe(b, &mut o0);
+        assert_eq!(o1[0], q[0], "{name}");
+        assert_eq!(&o1[1..], &o0[..], "{name}");
+        assert_eq!(&o1[..m.nq], &q[..], "{name}");
+    }
+    check_one(
+        &HalfCheetah::from_params(&params(false)).unwrap(),
+        &HalfCheetah::default(),
+        "half_cheetah",
+    );
+    check_one(
+        &Hopper::from_params(&params(false)).unwrap(),
+        &Hopper::default(),
+        "hopper",
+    );
+    check_one(
+        &Walker2d::from_params(&params(false)).unwrap(),
+        &Walker2d::default(),
+        "walker2d",
+    );
+}
+
+#[test]
+fn locomotion_reset_distributions() {
+    let m = model::<HalfCheetah>();
+    let (q, v) = resets(&HalfCheetah::default(), &m, 20000);
+    for j in 0..m.nq {
+        assert_uniform(&column(&q, j), m.qpos0[j], 0.1, "half_cheetah qpos");
+        assert_normal(&column(&v, j), 0.0, 0.1, "half_cheetah qvel");
+    }
+    let m = model::<Hopper>();
+    let (q, v) = resets(&Hopper::default(), &m, 20000);
+    for j in 0..m.nq {
+        assert_uniform(&column(&q, j), m.qpos0[j], 5e-3, "hopper qpos");
+        assert_uniform(&column(&v, j), 0.0, 5e-3, "hopper qvel");
+    }
+    for (q, v) in fixture_resets("hopper") {
+        assert!(q.iter().zip(&m.qpos0).all(|(x, c)| (x - c).abs() <= 5e-3));
+        assert!(v.iter().all(|x| x.abs() <= 5e-3));
+    }
+    let m = model::<Walker2d>();
+    let (q, v) = resets(&Walker2d::default(), &m, 20000);
+    for j in 0..m.nq {
+        assert_uniform(&column(&q, j), m.qpos0[j], 5e-3, "walker2d qpos");
+        assert_uniform(&column(&v, j), 0.0, 5e-3, "walker2d qvel");
+    }
+    for (q, v) in fixture_resets("walker2d") {
+        assert!(q.iter().zip(&m.qpos0).all(|(x, c)| (x - c).abs() <= 5e-3));
+        assert!(v.iter().all(|x| x.abs() <= 5e-3));
+    }
+}
+
+/// The healthy rule: open intervals, every state coordinate for Hopper,
+/// `terminate_when_unhealthy = false` keeps episodes going but still
+/// withholds the survive reward.
+#[test]
+fn healthy_rules_follow_gymnasium() {
+    let m = model::<Hopper>();
+    let mut d = Data::<f64>::new(&m, 1).unwrap();
+    let b = &mut d.blocks[0];
+    let h = Hopper::default();
+    let mut q = m.qpos0.clone();
+    let v = vec![0.0; m.nv];
+    let mut state = |q: &[f64], v: &[f64], t: &Hopper| {
+        b.set_world(0, q, v);
+        let pre = [b.qpos[0]];
+        let mut terms = [0.0; 3];
+        let term = t.terminated(&pre, b, &[]);
+        t.reward(&pre, b, &[0.0; 3], term, &mut terms);
+        (term, terms[2])
+    };
+    assert_eq!(state(&q, &v, &h), (0.0, 1.0));
+    q[1] = 0.7; // z on the bound: unhealthy
+    assert_eq!(state(&q, &v, &h), (1.0, 0.0));
+    q[1] = 1.25;
+    q[2] = 0.2; // angle on the bound
+    assert_eq!(state(&q, &v, &h), (1.0, 0.0));
+    q[2] = 0.0;
+    let mut v2 = v.clone();
+    v2[0] = 100.0; // qvel[0] is part of state_vector()[2:]
+    assert_eq!(state(&q, &v2, &h), (1.0, 0.0));
+    v2[0] = f64::NAN;
+    assert_eq!(state(&q, &v2, &h), (1.0, 0.0));
+    let keep_going = Hopper {
+        terminate_when_unhealthy: false,
+        ..h
+    };
+    assert_eq!(state(&q, &v2, &keep_going), (0.0, 0.0));
+    // healthy_z_range's default upper bound is infinite and survives the
+    // round trip through the parameters (JSON has no infinity)
+    let p = h.params();
+    assert_eq!(p["healthy_z_range"], serde_json::json!([0.7, "inf"]));
+    assert_eq!(Hopper::from_params(&p).unwrap(), h);
+    let bad = horde_env::TaskParams::from_iter([(
+        "healthy_z_range".to_string(),
+        serde_json::json!([1.0, 0.5]),
+    )]);
+    let e = Hopper::from_params(&bad).unwrap_err();
+    assert!(
+        e.contains("healthy_z_range") && e.contains("low < high"),
+        "{e}"
+    );
 }
 
 #[test]

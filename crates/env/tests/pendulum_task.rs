@@ -31,10 +31,13 @@ impl Task for Pendulum {
     const NAME: &'static str = "pendulum";
     const MJCF: &'static str = include_str!("../../../assets/models/pendulum.xml");
     const MJCF_FILE: &'static str = "assets/models/pendulum.xml";
-    const OBS_DIM: usize = 3;
     const ACT_DIM: usize = 1;
     const FRAME_SKIP: usize = 1;
     const MAX_EPISODE_STEPS: u32 = 200;
+
+    fn obs_dim(&self) -> usize {
+        3
+    }
 
     fn from_params(params: &TaskParams) -> Result<Self, String> {
         no_params(Self::NAME, params)

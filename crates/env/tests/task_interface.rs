@@ -156,12 +156,15 @@ impl Task for Progress {
     const NAME: &'static str = "progress";
     const MJCF: &'static str = include_str!("../../../assets/models/cartpole.xml");
     const MJCF_FILE: &'static str = "assets/models/cartpole.xml";
-    const OBS_DIM: usize = 1;
     const ACT_DIM: usize = 1;
     const FRAME_SKIP: usize = 2;
     const MAX_EPISODE_STEPS: u32 = 30;
     const REWARD_TERMS: &'static [&'static str] = &["reward_forward"];
     const PRE_DIM: usize = 1;
+
+    fn obs_dim(&self) -> usize {
+        1
+    }
 
     fn from_params(params: &TaskParams) -> Result<Self, String> {
         no_params(Self::NAME, params)

@@ -69,6 +69,12 @@ impl MulAssign for Counted {
 }
 
 impl Real for Counted {
+    fn step_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
+        crate::forward::step_block_baseline(b)
+    }
+    fn forward_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
+        crate::forward::forward_block_baseline(b)
+    }
     type Scalar = f64;
     type Mask = bool;
     const LS_ROUNDOFF: f64 = 0.0;

@@ -151,9 +151,10 @@ pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 /// mj_forward on one block (no integration). The block carries its model
 /// constants (built by [`crate::Data::new`] from `m`); `m` is only checked
 /// for matching sizes in debug builds. Compiled once per number type and
-/// instruction set (its own [`crate::simd::dispatch`]) and not inlined,
-/// so that callers' kernels stay small.
-#[inline(never)]
+/// instruction set, in this crate (see [`Real::step_block_isa`]), so that
+/// callers' kernels stay small and their crates do not compile the
+/// pipeline again.
+#[inline]
 pub fn forward<R: Real>(m: &Model, b: &mut Block<R>) {
     debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
     forward_block(b);
@@ -162,31 +163,69 @@ pub fn forward<R: Real>(m: &Model, b: &mut Block<R>) {
 /// mj_step on the `R::LANES` worlds of one block, compiled for the CPU's
 /// best instruction set. The block carries its model constants (built by
 /// [`crate::Data::new`] from `m`); `m` is only checked for matching sizes
-/// in debug builds. Not inlined (see [`forward`]).
-#[inline(never)]
+/// in debug builds. Compiled once (see [`forward`]).
+#[inline]
 pub fn step<R: Real>(m: &Model, b: &mut Block<R>) {
     debug_assert!(m.nv == b.qvel.len() && m.nq == b.qpos.len());
     step_block(b);
 }
 
 /// [`forward`] without the model argument.
-#[inline(never)]
+#[inline]
 pub fn forward_block<R: Real>(b: &mut Block<R>) {
+    R::forward_block_isa(b, crate::simd::detect());
+}
+
+/// [`step`] without the model argument.
+#[inline]
+pub fn step_block<R: Real>(b: &mut Block<R>) {
+    R::step_block_isa(b, crate::simd::detect());
+}
+
+/// [`step_block`] compiled for `isa` (or the best instruction set below
+/// it that this CPU has): the same bits for every `isa`.
+#[inline]
+pub fn step_block_with<R: Real>(isa: crate::simd::Isa, b: &mut Block<R>) {
+    R::step_block_isa(b, isa);
+}
+
+/// The body of [`Real::forward_block_isa`]: instantiated only by the
+/// number types' implementations, in this crate.
+#[inline(always)]
+pub(crate) fn forward_block_compiled<R: Real>(b: &mut Block<R>, isa: crate::simd::Isa) {
     let c: *const Consts<R> = &*b.consts;
     // SAFETY: `c` points into the heap allocation of the `Arc` held by
     // `b.consts`, which nothing below replaces or drops (the stages never
     // touch `b.consts`), so it stays valid and unaliased by mutation.
     let c = unsafe { &*c };
-    crate::simd::dispatch(BlockKernel { c, b, step: false });
+    crate::simd::dispatch_with(isa, BlockKernel { c, b, step: false });
 }
 
-/// [`step`] without the model argument.
-#[inline(never)]
-pub fn step_block<R: Real>(b: &mut Block<R>) {
+/// The body of [`Real::step_block_isa`] (see [`forward_block_compiled`]).
+#[inline(always)]
+pub(crate) fn step_block_compiled<R: Real>(b: &mut Block<R>, isa: crate::simd::Isa) {
     let c: *const Consts<R> = &*b.consts;
-    // SAFETY: as in `forward_block`.
+    // SAFETY: as in `forward_block_compiled`.
     let c = unsafe { &*c };
-    crate::simd::dispatch(BlockKernel { c, b, step: true });
+    crate::simd::dispatch_with(isa, BlockKernel { c, b, step: true });
+}
+
+/// [`step_block_compiled`] for the baseline instruction set only.
+#[inline(always)]
+pub(crate) fn step_block_baseline<R: Real>(b: &mut Block<R>) {
+    let c: *const Consts<R> = &*b.consts;
+    // SAFETY: as in `forward_block_compiled`.
+    let c = unsafe { &*c };
+    step_consts(c, b);
+}
+
+/// [`forward_block_compiled`] for the baseline instruction set only.
+#[inline(always)]
+pub(crate) fn forward_block_baseline<R: Real>(b: &mut Block<R>) {
+    let c: *const Consts<R> = &*b.consts;
+    // SAFETY: as in `forward_block_compiled`.
+    let c = unsafe { &*c };
+    forward_consts(c, b);
 }
 
 struct BlockKernel<'a, R: Real> {

@@ -254,11 +254,51 @@ pub trait Real:
     fn ge_mask(self, o: Self) -> Self::Mask {
         o.le_mask(self)
     }
+    /// `mj_step` on one block, compiled for `isa` (or the best instruction
+    /// set below it that this CPU has). Implemented for each number type
+    /// by a non-generic, never-inlined function, so the whole pipeline is
+    /// compiled once, in this crate, per number type and instruction set,
+    /// and not again in every crate (and test binary) that steps a block.
+    /// Callers use [`crate::step`] / [`crate::forward::step_block`].
+    #[doc(hidden)]
+    fn step_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa);
+    /// `mj_forward` on one block, as [`Real::step_block_isa`].
+    #[doc(hidden)]
+    fn forward_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa);
+}
+
+/// The pipeline entry points of [`Real`] for one number type (see
+/// [`Real::step_block_isa`]).
+/// `simd`: compiled for every instruction set (the lane types); `scalar`:
+/// for the baseline only (one world per value gains nothing from wider
+/// registers, and the bits are the same for every instruction set).
+macro_rules! pipeline_entry_points {
+    (simd) => {
+        #[inline(never)]
+        fn step_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa) {
+            crate::forward::step_block_compiled(b, isa)
+        }
+        #[inline(never)]
+        fn forward_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa) {
+            crate::forward::forward_block_compiled(b, isa)
+        }
+    };
+    (scalar) => {
+        #[inline(never)]
+        fn step_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
+            crate::forward::step_block_baseline(b)
+        }
+        #[inline(never)]
+        fn forward_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
+            crate::forward::forward_block_baseline(b)
+        }
+    };
 }
 
 macro_rules! scalar_real {
     ($t:ty, $name:expr, $sc:ident, $ls:expr) => {
         impl Real for $t {
+            pipeline_entry_points!(scalar);
             type Scalar = $t;
             type Mask = bool;
             const LS_ROUNDOFF: f64 = $ls;
@@ -455,6 +495,7 @@ macro_rules! lane_type {
         }
 
         impl Real for $name {
+            pipeline_entry_points!(simd);
             type Scalar = $t;
             type Mask = $m;
             const LS_ROUNDOFF: f64 = $ls;

@@ -106,35 +106,20 @@ fn thread_count_does_not_change_bits() {
 
 #[test]
 fn every_isa_gives_the_same_bits() {
-    use crate::simd::{dispatch_with, Isa, Kernel};
-    struct K<'a>(&'a mut Data<F32x16>);
-    impl Kernel for K<'_> {
-        type Output = ();
-        #[inline(always)]
-        fn run(self) {
-            for s in 0..40 {
-                for (bi, b) in self.0.blocks.iter_mut().enumerate() {
-                    ctrl_fn(bi, s, b);
-                    crate::step(&from_fixture_cached(), b);
-                }
-            }
-        }
-    }
+    use crate::simd::Isa;
     let mut out = vec![];
     for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
         let (_, mut d) = random_batch::<F32x16>(40);
-        dispatch_with(isa, K(&mut d));
+        for s in 0..40 {
+            for (bi, b) in d.blocks.iter_mut().enumerate() {
+                ctrl_fn(bi, s, b);
+                crate::forward::step_block_with(isa, b);
+            }
+        }
         out.push(states(&d));
     }
     assert_eq!(out[0], out[1]);
     assert_eq!(out[0], out[2]);
-}
-
-fn from_fixture_cached() -> crate::Model {
-    use std::sync::OnceLock;
-    static M: OnceLock<crate::Model> = OnceLock::new();
-    M.get_or_init(|| from_fixture(&fixture("cartpole_double")))
-        .clone()
 }
 
 #[test]

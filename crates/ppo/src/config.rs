@@ -37,80 +37,108 @@ pub enum ConfigError {
 }
 
 /// The physics precision an environment runs in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum PrecisionName {
-    /// 32-bit floats in SIMD lanes (default, fastest).
+    /// 32-bit floats in SIMD lanes (the fastest).
     F32,
     /// 64-bit floats.
     F64,
 }
 
-/// Every PPO hyperparameter. Field names are CleanRL's and are also the keys
-/// of the TOML config file and the `--kebab-case` flags of `horde train`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Every PPO hyperparameter: the one source of the TOML keys (serde), the
+/// `--kebab-case` flags of `horde train` and the experiments (clap: each
+/// field's doc comment is its help, its default is [`PpoConfig::default`]'s),
+/// and the config written into every JSON report. Field names are CleanRL's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
-    /// task: the environment (default "cartpole").
+    /// The task to train.
+    #[arg(long, default_value_t = PpoConfig::default().task)]
     pub task: String,
-    /// task_params: the task's parameters by name (Gymnasium's keyword
-    /// arguments, e.g. `reset_noise_scale`), the others at the task's
-    /// defaults (default: none). A TOML table `[task_params]`.
+    /// The task's parameters by name (Gymnasium's keyword arguments, e.g.
+    /// `reset_noise_scale`), the others at the task's defaults: a TOML
+    /// table `[task_params]`, the flag `--task-param NAME=VALUE`.
     #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    #[arg(skip)]
     pub task_params: horde_env::TaskParams,
-    /// seed: root of every random key (default 0).
+    /// Root of every random key.
+    #[arg(long, default_value_t = PpoConfig::default().seed)]
     pub seed: u64,
-    /// num_envs: parallel environments (default 64).
+    /// Parallel environments.
+    #[arg(long, default_value_t = PpoConfig::default().num_envs)]
     pub num_envs: usize,
-    /// num_steps: rollout length per iteration, per env (default 128).
+    /// Rollout length per iteration, per env.
+    #[arg(long, default_value_t = PpoConfig::default().num_steps)]
     pub num_steps: usize,
-    /// total_steps: env-step budget; iterations = total_steps / (num_envs*num_steps) (default 300000).
+    /// Env-step budget; iterations = total_steps / (num_envs * num_steps).
+    #[arg(long, default_value_t = PpoConfig::default().total_steps)]
     pub total_steps: usize,
-    /// learning_rate: Adam step size (default 3e-4; `lr` is accepted as an alias).
+    /// Adam step size (`lr` is an alias).
     #[serde(alias = "lr")]
+    #[arg(long, visible_alias = "lr", default_value_t = PpoConfig::default().learning_rate)]
     pub learning_rate: f64,
-    /// gamma: discount (default 0.99).
+    /// Discount.
+    #[arg(long, default_value_t = PpoConfig::default().gamma)]
     pub gamma: f64,
-    /// gae_lambda: GAE lambda (default 0.95).
+    /// GAE lambda.
+    #[arg(long, default_value_t = PpoConfig::default().gae_lambda)]
     pub gae_lambda: f64,
-    /// num_minibatches: minibatches per epoch (default 4).
+    /// Minibatches per epoch.
+    #[arg(long, default_value_t = PpoConfig::default().num_minibatches)]
     pub num_minibatches: usize,
-    /// update_epochs: passes over the batch per iteration (default 4).
+    /// Passes over the batch per iteration.
+    #[arg(long, default_value_t = PpoConfig::default().update_epochs)]
     pub update_epochs: usize,
-    /// clip_coef: surrogate and value clipping range (default 0.2).
+    /// Surrogate and value clipping range.
+    #[arg(long, default_value_t = PpoConfig::default().clip_coef)]
     pub clip_coef: f64,
-    /// ent_coef: entropy bonus coefficient (default 0).
+    /// Entropy bonus coefficient.
+    #[arg(long, default_value_t = PpoConfig::default().ent_coef)]
     pub ent_coef: f64,
-    /// vf_coef: value loss coefficient (default 0.5).
+    /// Value loss coefficient.
+    #[arg(long, default_value_t = PpoConfig::default().vf_coef)]
     pub vf_coef: f64,
-    /// max_grad_norm: global gradient-norm clip (default 0.5).
+    /// Global gradient-norm clip.
+    #[arg(long, default_value_t = PpoConfig::default().max_grad_norm)]
     pub max_grad_norm: f64,
-    /// anneal_lr: decay the learning rate linearly to 0 over the run,
-    /// `lr * (1 - (iteration - 1) / num_iterations)` as CleanRL (default false).
+    /// Decay the learning rate linearly to 0 over the run, `lr * (1 -
+    /// (iteration - 1) / num_iterations)` as CleanRL (`--anneal-lr` or
+    /// `--anneal-lr false`).
+    #[arg(long, default_value_t = PpoConfig::default().anneal_lr, num_args = 0..=1,
+          default_missing_value = "true", action = clap::ArgAction::Set)]
     pub anneal_lr: bool,
-    /// norm_obs: normalise observations by their running mean and variance
+    /// Normalise observations by their running mean and variance
     /// (Gymnasium's `NormalizeObservation`; part of the policy: saved in
-    /// checkpoints, frozen at eval) and clip them to `[-clip_obs, clip_obs]`
-    /// (default false).
+    /// checkpoints, frozen at eval) and clip them to `[-clip_obs,
+    /// clip_obs]`.
+    #[arg(long, default_value_t = PpoConfig::default().norm_obs, num_args = 0..=1,
+          default_missing_value = "true", action = clap::ArgAction::Set)]
     pub norm_obs: bool,
-    /// clip_obs: bound of the normalised observations (default 10).
+    /// Bound of the normalised observations.
+    #[arg(long, default_value_t = PpoConfig::default().clip_obs)]
     pub clip_obs: f64,
-    /// norm_reward: divide rewards by the running std of the discounted
-    /// return (Gymnasium's `NormalizeReward`) and clip them to
-    /// `[-clip_reward, clip_reward]`; the reported returns stay the task's
-    /// (default false).
+    /// Divide rewards by the running std of the discounted return
+    /// (Gymnasium's `NormalizeReward`) and clip them to `[-clip_reward,
+    /// clip_reward]`; the reported returns stay the task's.
+    #[arg(long, default_value_t = PpoConfig::default().norm_reward, num_args = 0..=1,
+          default_missing_value = "true", action = clap::ArgAction::Set)]
     pub norm_reward: bool,
-    /// clip_reward: bound of the scaled rewards (default 10).
+    /// Bound of the scaled rewards.
+    #[arg(long, default_value_t = PpoConfig::default().clip_reward)]
     pub clip_reward: f64,
-    /// hidden: width of the two hidden layers of actor and critic (default 64).
+    /// Width of the two hidden layers of actor and critic.
+    #[arg(long, default_value_t = PpoConfig::default().hidden)]
     pub hidden: usize,
-    /// eval_envs: fresh envs for the deterministic evaluation (default 64).
+    /// Fresh envs for the deterministic evaluation.
+    #[arg(long, default_value_t = PpoConfig::default().eval_envs)]
     pub eval_envs: usize,
-    /// eval_steps: control steps of the deterministic evaluation; 0: the
-    /// task's episode limit (500 for cartpole, 1000 for inverted_pendulum)
-    /// (default 0).
+    /// Control steps of the deterministic evaluation; 0: the task's episode
+    /// limit (500 for cartpole, 1000 for inverted_pendulum).
+    #[arg(long, default_value_t = PpoConfig::default().eval_steps)]
     pub eval_steps: usize,
-    /// precision: physics precision, "f32" or "f64" (default "f32").
+    /// Physics precision.
+    #[arg(long, value_enum, default_value_t = PpoConfig::default().precision)]
     pub precision: PrecisionName,
 }
 

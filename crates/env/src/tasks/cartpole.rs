@@ -29,12 +29,15 @@ impl Task for Cartpole {
     const NAME: &'static str = "cartpole";
     const MJCF: &'static str = include_str!("../../../../assets/models/cartpole.xml");
     const MJCF_FILE: &'static str = "assets/models/cartpole.xml";
-    const OBS_DIM: usize = 5;
     const ACT_DIM: usize = 1;
     const FRAME_SKIP: usize = 2;
     const MAX_EPISODE_STEPS: u32 = 500;
     /// The course's bar: a mean return of 350 of the 500 possible.
     const SOLVE_RETURN: Option<f64> = Some(350.0);
+
+    fn obs_dim(&self) -> usize {
+        5
+    }
 
     fn from_params(params: &TaskParams) -> Result<Self, String> {
         no_params(Self::NAME, params)

@@ -70,7 +70,6 @@ impl Task for InvertedDoublePendulum {
     const MJCF: &'static str =
         include_str!("../../../../assets/models/inverted_double_pendulum.xml");
     const MJCF_FILE: &'static str = "assets/models/inverted_double_pendulum.xml";
-    const OBS_DIM: usize = 9;
     const ACT_DIM: usize = 1;
     const FRAME_SKIP: usize = 5;
     const MAX_EPISODE_STEPS: u32 = 1000;
@@ -81,6 +80,10 @@ impl Task for InvertedDoublePendulum {
     const FORWARD_AT_RESET: bool = true;
     /// Gymnasium's `reward_threshold`.
     const SOLVE_RETURN: Option<f64> = Some(9100.0);
+
+    fn obs_dim(&self) -> usize {
+        9
+    }
 
     fn from_params(params: &TaskParams) -> Result<Self, String> {
         params_from_serde(Self::NAME, params, |t: &Self| {

@@ -47,13 +47,16 @@ impl Task for InvertedPendulum {
     const NAME: &'static str = "inverted_pendulum";
     const MJCF: &'static str = include_str!("../../../../assets/models/inverted_pendulum.xml");
     const MJCF_FILE: &'static str = "assets/models/inverted_pendulum.xml";
-    const OBS_DIM: usize = 4;
     const ACT_DIM: usize = 1;
     const FRAME_SKIP: usize = 2;
     const MAX_EPISODE_STEPS: u32 = 1000;
     const REWARD_TERMS: &'static [&'static str] = &["reward_survive"];
     /// Gymnasium's `reward_threshold`.
     const SOLVE_RETURN: Option<f64> = Some(950.0);
+
+    fn obs_dim(&self) -> usize {
+        4
+    }
 
     fn from_params(params: &TaskParams) -> Result<Self, String> {
         params_from_serde(Self::NAME, params, |t: &Self| {
@@ -95,7 +98,7 @@ impl Task for InvertedPendulum {
     fn terminated<R: Real>(&self, _pre: &[R], _b: &Block<R>, obs: &[R]) -> R {
         let (one, zero) = (R::splat(1.0), R::splat(0.0));
         let mut t = obs[1].abs().select_gt(R::splat(ANGLE_LIMIT), one, zero);
-        for &o in &obs[..Self::OBS_DIM] {
+        for &o in &obs[..self.obs_dim()] {
             t = t.max(not_finite(o));
         }
         t

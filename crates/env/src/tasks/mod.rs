@@ -2,14 +2,19 @@
 //! implementing [`crate::Task`], and one line in the `registry!` call below.
 //!
 //! The Gymnasium MuJoCo v5 tasks ([`inverted_pendulum`],
-//! [`inverted_double_pendulum`], [`reacher`]) follow Gymnasium 1.2.2's
+//! [`inverted_double_pendulum`], [`reacher`], [`half_cheetah`], [`hopper`],
+//! [`walker2d`]) follow Gymnasium 1.2.2's
 //! definitions; their models come from Gymnasium (MIT, see
 //! `assets/models/LICENSE-gymnasium.txt`).
 
 pub mod cartpole;
+pub mod half_cheetah;
+pub mod hopper;
 pub mod inverted_double_pendulum;
 pub mod inverted_pendulum;
+mod locomotion;
 pub mod reacher;
+pub mod walker2d;
 
 use crate::task::clip;
 use crate::{BatchEnv, EnvConfig, EnvError, Precision, Task, TaskParams, VecEnv};
@@ -63,6 +68,9 @@ registry!(
     inverted_pendulum::InvertedPendulum,
     inverted_double_pendulum::InvertedDoublePendulum,
     reacher::Reacher,
+    half_cheetah::HalfCheetah,
+    hopper::Hopper,
+    walker2d::Walker2d,
 );
 // endregion
 

@@ -63,7 +63,6 @@ impl Task for Reacher {
     const NAME: &'static str = "reacher";
     const MJCF: &'static str = include_str!("../../../../assets/models/reacher.xml");
     const MJCF_FILE: &'static str = "assets/models/reacher.xml";
-    const OBS_DIM: usize = 10;
     const ACT_DIM: usize = 2;
     const FRAME_SKIP: usize = 2;
     const MAX_EPISODE_STEPS: u32 = 50;
@@ -73,6 +72,10 @@ impl Task for Reacher {
     const FORWARD_AT_RESET: bool = true;
     /// Gymnasium's `reward_threshold`.
     const SOLVE_RETURN: Option<f64> = Some(-3.75);
+
+    fn obs_dim(&self) -> usize {
+        10
+    }
 
     fn from_params(params: &TaskParams) -> Result<Self, String> {
         params_from_serde(Self::NAME, params, |t: &Self| {

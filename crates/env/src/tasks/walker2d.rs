@@ -1,0 +1,168 @@
+//! Walker2d-v5 (Gymnasium 1.2.2, `walker2d_v5.py`): a planar two-legged
+//! walker (root slides `qpos[0]` x, `qpos[1]` z, hinge `qpos[2]`, three
+//! hinges per leg) on a floor plane, model `assets/models/walker2d_v5.xml`
+//! (Gymnasium's, MIT: `assets/models/LICENSE-gymnasium.txt`).
+//!
+//! - parameters: `forward_reward_weight` (default 1), `ctrl_cost_weight`
+//!   (1e-3), `healthy_reward` (1), `terminate_when_unhealthy` (true),
+//!   `healthy_z_range` ((0.8, 2)), `healthy_angle_range` ((-1, 1)),
+//!   `reset_noise_scale` (5e-3), `exclude_current_positions_from_observation`
+//!   (true);
+//! - reset: `qpos = qpos0 + U(-s, s)`, `qvel = U(-s, s)` per coordinate;
+//! - action (6): in `ctrlrange` `[-1, 1]` (motors, gear 100), clipped to it;
+//! - 4 physics steps (dt 0.002, RK4) per control step (`dt` 0.008);
+//! - obs (17, or 18 with the x position): `qpos[1..]` (or `qpos`),
+//!   `clip(qvel, -10, 10)`;
+//! - healthy: the height `qpos[1]` inside `healthy_z_range` and the angle
+//!   `qpos[2]` inside `healthy_angle_range` (open intervals);
+//! - reward: `reward_forward = forward_reward_weight x_velocity`,
+//!   `reward_ctrl = -ctrl_cost_weight |action|^2`, `reward_survive =
+//!   healthy_reward` where healthy (else 0), summed;
+//! - terminated: not healthy (when `terminate_when_unhealthy`); truncated:
+//!   at 1000 control steps.
+
+use super::locomotion::{
+    ctrl_cost, inside, interval, keep_x, observe_state, one_where, x_velocity,
+};
+use crate::task::{check_finite, check_nonnegative, params_from_serde, params_to_serde};
+use crate::task::{Task, TaskParams};
+use horde_physics::{Block, Model, Real};
+use horde_rng::Key;
+
+/// The Walker2d-v5 task: its parameters are Gymnasium's keyword arguments
+/// (`xml_file` and `frame_skip` are fixed).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Walker2d {
+    /// Weight of the forward velocity in the reward (default 1).
+    pub forward_reward_weight: f64,
+    /// Weight of the squared action in the cost (default 1e-3).
+    pub ctrl_cost_weight: f64,
+    /// Reward per step while healthy (default 1).
+    pub healthy_reward: f64,
+    /// End the episode when unhealthy (default true).
+    pub terminate_when_unhealthy: bool,
+    /// Open interval for the height `qpos[1]` (default (0.8, 2)).
+    #[serde(with = "interval")]
+    pub healthy_z_range: [f64; 2],
+    /// Open interval for the angle `qpos[2]` (default (-1, 1)).
+    #[serde(with = "interval")]
+    pub healthy_angle_range: [f64; 2],
+    /// Half-width of the uniform reset noise of `qpos` and `qvel` (default
+    /// 5e-3).
+    pub reset_noise_scale: f64,
+    /// Leave the root's x position out of the observation (default true).
+    pub exclude_current_positions_from_observation: bool,
+}
+
+impl Default for Walker2d {
+    fn default() -> Self {
+        Walker2d {
+            forward_reward_weight: 1.0,
+            ctrl_cost_weight: 1e-3,
+            healthy_reward: 1.0,
+            terminate_when_unhealthy: true,
+            healthy_z_range: [0.8, 2.0],
+            healthy_angle_range: [-1.0, 1.0],
+            reset_noise_scale: 5e-3,
+            exclude_current_positions_from_observation: true,
+        }
+    }
+}
+
+/// The action space (the motors' `ctrlrange`).
+pub const ACTION_BOUND: f64 = 1.0;
+/// The model's timestep.
+pub const TIMESTEP: f64 = 0.002;
+
+impl Walker2d {
+    /// Gymnasium's `is_healthy`, per lane.
+    #[inline(always)]
+    pub fn healthy<R: Real>(&self, b: &Block<R>) -> R::Mask {
+        inside(b.qpos[1], self.healthy_z_range) & inside(b.qpos[2], self.healthy_angle_range)
+    }
+}
+
+impl Task for Walker2d {
+    const NAME: &'static str = "walker2d";
+    const MJCF: &'static str = include_str!("../../../../assets/models/walker2d_v5.xml");
+    const MJCF_FILE: &'static str = "assets/models/walker2d_v5.xml";
+    const ACT_DIM: usize = 6;
+    const FRAME_SKIP: usize = 4;
+    const MAX_EPISODE_STEPS: u32 = 1000;
+    const REWARD_TERMS: &'static [&'static str] =
+        &["reward_forward", "reward_ctrl", "reward_survive"];
+    /// The root's x before the step.
+    const PRE_DIM: usize = 1;
+
+    fn obs_dim(&self) -> usize {
+        18 - self.exclude_current_positions_from_observation as usize
+    }
+
+    fn from_params(params: &TaskParams) -> Result<Self, String> {
+        params_from_serde(Self::NAME, params, |t: &Self| {
+            check_finite("forward_reward_weight", t.forward_reward_weight)?;
+            check_finite("ctrl_cost_weight", t.ctrl_cost_weight)?;
+            check_finite("healthy_reward", t.healthy_reward)?;
+            super::locomotion::check_interval("healthy_z_range", t.healthy_z_range)?;
+            super::locomotion::check_interval("healthy_angle_range", t.healthy_angle_range)?;
+            check_nonnegative("reset_noise_scale", t.reset_noise_scale)
+        })
+    }
+
+    fn params(&self) -> TaskParams {
+        params_to_serde(self)
+    }
+
+    fn check_model(&self, m: &Model) -> Result<(), String> {
+        super::check_sizes(Self::NAME, m, 9, 9, 6)?;
+        super::locomotion::check_timestep(Self::NAME, m, TIMESTEP)?;
+        (0..6).try_for_each(|j| super::check_ctrlrange(m, j, -ACTION_BOUND, ACTION_BOUND))
+    }
+
+    /// `kq, kv = split(key)`; `qpos[j] = qpos0[j] + U(-s, s)` from `kq`,
+    /// `qvel[j] = U(-s, s)` from `kv` (f64, counter `j`).
+    fn reset(&self, m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
+        let (kq, kv) = key.split();
+        let s = self.reset_noise_scale;
+        super::qpos0_plus_uniform(m, kq, s, qpos);
+        super::uniform_noise(kv, s, qvel);
+    }
+
+    #[inline(always)]
+    fn apply_action<R: Real>(&self, action: &[R], ctrl: &mut [R]) {
+        super::clip_actions(action, ctrl, ACTION_BOUND);
+    }
+
+    #[inline(always)]
+    fn before_step<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
+        keep_x(b, pre);
+    }
+
+    #[inline(always)]
+    fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]) {
+        let skip = self.exclude_current_positions_from_observation as usize;
+        observe_state(b, skip, Some(10.0), obs);
+    }
+
+    #[inline(always)]
+    fn terminated<R: Real>(&self, _pre: &[R], b: &Block<R>, _obs: &[R]) -> R {
+        if self.terminate_when_unhealthy {
+            one_where::<R>(!self.healthy(b))
+        } else {
+            R::splat(0.0)
+        }
+    }
+
+    #[inline(always)]
+    fn reward<R: Real>(&self, pre: &[R], b: &Block<R>, action: &[R], _: R, terms: &mut [R]) -> R {
+        let dt = TIMESTEP * Self::FRAME_SKIP as f64;
+        let forward = R::splat(self.forward_reward_weight) * x_velocity(pre, b, dt);
+        let ctrl = ctrl_cost(action, ACTION_BOUND, self.ctrl_cost_weight);
+        let survive = R::splat(self.healthy_reward) * one_where::<R>(self.healthy(b));
+        terms[0] = forward;
+        terms[1] = -ctrl;
+        terms[2] = survive;
+        forward + survive - ctrl
+    }
+}
