@@ -269,17 +269,6 @@ fn bench_physics_command_reports_every_size() {
 
 use horde_physics::conformance_v2::{replay_v2, FixtureV2};
 
-/// The contact-free format-2 fixtures with the README's "converged vs
-/// default" figures (qpos, qvel, qacc).
-const V2: [(&str, [f64; 3]); 6] = [
-    ("limits_arm", [3.3e-11, 5.0e-10, 9.9e-07]),
-    ("inverted_pendulum", [3.4e-09, 1.4e-07, 2.3e-07]),
-    ("inverted_double_pendulum", [4.4e-10, 2.1e-08, 1.0e-07]),
-    ("reacher", [0.0, 9.9e-17, 1.9e-16]),
-    ("ball_chain", [0.0, 0.0, 0.0]),
-    ("ball_limits", [1.2e-16, 4.2e-15, 2.8e-16]),
-];
-
 fn fixture_v2_path(name: &str) -> PathBuf {
     PathBuf::from(format!("{ROOT}/tests/data/conformance_v2/{name}.json"))
 }
@@ -290,86 +279,105 @@ fn load_v2(name: &str) -> (Model, FixtureV2) {
     (m, FixtureV2::parse(&text).unwrap())
 }
 
-#[test]
-fn v2_compiled_models_match_mujoco_within_the_issue_bounds() {
-    for (name, conv) in V2 {
-        let (m, f) = load_v2(name);
-        let r = replay_v2::<F64x8>(&m, &f).unwrap();
-        eprintln!("{name} f64: {:?} {:?}", r.one_step, r.snapshots);
-        let tol = [
-            (10.0 * conv[0]).max(1e-10),
-            (10.0 * conv[1]).max(1e-10),
-            (10.0 * conv[2]).max(1e-8),
-        ];
-        let o = &r.one_step;
-        assert!(
-            o.qpos <= tol[0] && o.qvel <= tol[1] && o.qacc <= tol[2],
-            "{name}: {o:?}"
-        );
-        let s = &r.snapshots;
-        assert_eq!(
-            s.nefc_mismatch + s.ncon_mismatch + s.efc_id_mismatch,
-            0,
-            "{name}: {s:?}"
-        );
-        let r = replay_v2::<F32x16>(&m, &f).unwrap();
-        eprintln!("{name} f32: {:?}", r.one_step);
-        let o = &r.one_step;
-        assert!(
-            o.qpos <= 1e-5 && o.qvel <= 1e-4 && o.qacc <= 1e-2,
-            "{name} f32: {o:?}"
-        );
+/// A format-2 fixture, with the README's "converged vs default" figures
+/// (qpos, qvel, qacc) and the f32 one-step bounds it is held to (`None`:
+/// not held yet, with the reason where the table is).
+struct V2Case {
+    name: &'static str,
+    converged: [f64; 3],
+    f32_bounds: Option<[f64; 3]>,
+}
+
+const fn v2(name: &'static str, converged: [f64; 3], f32_bounds: Option<[f64; 3]>) -> V2Case {
+    V2Case {
+        name,
+        converged,
+        f32_bounds,
     }
 }
 
-/// The contact fixtures with the README's "converged vs default" figures.
-const V2_CONTACT: [(&str, [f64; 3]); 3] = [
-    ("half_cheetah", [5.9e-16, 3.9e-15, 3.5e-16]),
-    ("hopper", [1.1e-17, 1.3e-16, 1.0e-15]),
-    ("walker2d_v5", [1.3e-16, 2.0e-15, 7.8e-15]),
+/// The contact-free fixtures: held to the constraints issue's f32 bounds.
+const V2: [V2Case; 6] = [
+    v2("limits_arm", [3.3e-11, 5.0e-10, 9.9e-07], NO_CONTACT_F32),
+    v2(
+        "inverted_pendulum",
+        [3.4e-09, 1.4e-07, 2.3e-07],
+        NO_CONTACT_F32,
+    ),
+    v2(
+        "inverted_double_pendulum",
+        [4.4e-10, 2.1e-08, 1.0e-07],
+        NO_CONTACT_F32,
+    ),
+    v2("reacher", [0.0, 9.9e-17, 1.9e-16], NO_CONTACT_F32),
+    v2("ball_chain", [0.0, 0.0, 0.0], NO_CONTACT_F32),
+    v2("ball_limits", [1.2e-16, 4.2e-15, 2.8e-16], NO_CONTACT_F32),
 ];
+const NO_CONTACT_F32: Option<[f64; 3]> = Some([1e-5, 1e-4, 1e-2]);
+
+/// The contact fixtures: held to the contacts issue's f32 bounds.
+/// walker2d_v5's f32 errors are just above them (1.7e-5 / 3.3e-3 / 5.5e-2
+/// on 2026-12-17), all from one ill-conditioned state (a foot within f32
+/// rounding of the floor): not held to them yet.
+const V2_CONTACT: [V2Case; 4] = [
+    v2("half_cheetah", [5.9e-16, 3.9e-15, 3.5e-16], CONTACT_F32),
+    v2("hopper", [1.1e-17, 1.3e-16, 1.0e-15], CONTACT_F32),
+    v2("walker2d_v5", [1.3e-16, 2.0e-15, 7.8e-15], None),
+    v2("ant", [1.7e-16, 1.6e-16, 2.5e-16], CONTACT_F32),
+];
+const CONTACT_F32: Option<[f64; 3]> = Some([1e-5, 1e-3, 5e-2]);
+
+/// One fixture against the issue bounds: f64 one-step errors within 10x
+/// the converged figure (floors 1e-10 qpos/qvel, 1e-8 qacc), snapshots with
+/// the same rows (and the same contacts, matched by geom pair, to 1e-9),
+/// f32 within its bounds.
+fn check_v2(case: &V2Case) {
+    let (name, conv) = (case.name, case.converged);
+    let (m, f) = load_v2(name);
+    let r = replay_v2::<F64x8>(&m, &f).unwrap();
+    eprintln!("{name} f64: {:?} {:?}", r.one_step, r.snapshots);
+    let tol = [
+        (10.0 * conv[0]).max(1e-10),
+        (10.0 * conv[1]).max(1e-10),
+        (10.0 * conv[2]).max(1e-8),
+    ];
+    let o = &r.one_step;
+    assert!(
+        o.qpos <= tol[0] && o.qvel <= tol[1] && o.qacc <= tol[2],
+        "{name}: {o:?}"
+    );
+    let s = &r.snapshots;
+    assert_eq!(
+        s.nefc_mismatch + s.ncon_mismatch + s.efc_id_mismatch + s.contact_unmatched,
+        0,
+        "{name}: {s:?}"
+    );
+    assert!(
+        s.max_contact_dist_error <= 1e-9
+            && s.max_contact_pos_error <= 1e-9
+            && s.max_contact_normal_error <= 1e-9,
+        "{name}: {s:?}"
+    );
+    let Some(b) = case.f32_bounds else {
+        return;
+    };
+    let r = replay_v2::<F32x16>(&m, &f).unwrap();
+    eprintln!("{name} f32: {:?}", r.one_step);
+    let o = &r.one_step;
+    assert!(
+        o.qpos <= b[0] && o.qvel <= b[1] && o.qacc <= b[2],
+        "{name} f32: {o:?}"
+    );
+}
+
+#[test]
+fn v2_compiled_models_match_mujoco_within_the_issue_bounds() {
+    V2.iter().for_each(check_v2);
+}
 
 #[test]
 fn v2_contact_models_match_mujoco_within_the_issue_bounds() {
-    for (name, conv) in V2_CONTACT {
-        let (m, f) = load_v2(name);
-        let r = replay_v2::<F64x8>(&m, &f).unwrap();
-        eprintln!("{name} f64: {:?} {:?}", r.one_step, r.snapshots);
-        let tol = [
-            (10.0 * conv[0]).max(1e-10),
-            (10.0 * conv[1]).max(1e-10),
-            (10.0 * conv[2]).max(1e-8),
-        ];
-        let o = &r.one_step;
-        assert!(
-            o.qpos <= tol[0] && o.qvel <= tol[1] && o.qacc <= tol[2],
-            "{name}: {o:?}"
-        );
-        let s = &r.snapshots;
-        assert_eq!(
-            s.nefc_mismatch + s.ncon_mismatch + s.efc_id_mismatch + s.contact_unmatched,
-            0,
-            "{name}: {s:?}"
-        );
-        assert!(
-            s.max_contact_dist_error <= 1e-9
-                && s.max_contact_pos_error <= 1e-9
-                && s.max_contact_normal_error <= 1e-9,
-            "{name}: {s:?}"
-        );
-        // walker2d_v5's f32 errors are just above the issue's bounds
-        // (1.7e-5 / 3.3e-3 / 5.5e-2 on 2026-12-17): not held to them yet
-        if name == "walker2d_v5" {
-            continue;
-        }
-        let r = replay_v2::<F32x16>(&m, &f).unwrap();
-        eprintln!("{name} f32: {:?}", r.one_step);
-        let o = &r.one_step;
-        assert!(
-            o.qpos <= 1e-5 && o.qvel <= 1e-3 && o.qacc <= 5e-2,
-            "{name} f32: {o:?}"
-        );
-    }
+    V2_CONTACT.iter().for_each(check_v2);
 }
 
 #[test]
@@ -422,4 +430,61 @@ fn contact_models_compile_and_only_pairs_horde_cannot_collide_are_refused() {
         e.contains("can collide") && e.contains("\"floor\"") && e.contains("not simulated yet"),
         "{e}"
     );
+}
+
+// ---- mj_rnePostConstraint's cfrc_ext (tests/data/rne_post, MuJoCo 4.0.1) ----
+
+/// Largest scaled error of `cfrc_ext` (world omitted) over the fixture's
+/// Ant states, set lane by lane (each block holds `R::LANES` states).
+fn cfrc_ext_error<R: Real>() -> f64 {
+    let text = std::fs::read_to_string(format!("{ROOT}/tests/data/rne_post/ant.json")).unwrap();
+    let fx: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let states = fx["states"].as_array().unwrap();
+    let m = horde_mjcf::load_file(&model_path("ant")).unwrap();
+    let f = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let mut d = Data::<R>::new(&m, R::LANES).unwrap();
+    let b = &mut d.blocks[0];
+    let mut err = 0f64;
+    for group in states.chunks(R::LANES) {
+        for (l, s) in group.iter().enumerate() {
+            b.set_world(l, &f(&s["qpos"]), &f(&s["qvel"]));
+        }
+        let lanes = |key: &str, k: usize| {
+            R::from_f64_lanes(|l| group.get(l).map_or(0.0, |s| f(&s[key])[k]))
+        };
+        for k in 0..m.nv {
+            b.qacc_warmstart[k] = lanes("qacc_warmstart", k);
+        }
+        for k in 0..m.nu {
+            b.ctrl[k] = lanes("ctrl", k);
+        }
+        horde_physics::forward(&m, b);
+        horde_physics::rne_post_constraint(b);
+        for (l, s) in group.iter().enumerate() {
+            let want = s["cfrc_ext"].as_array().unwrap();
+            let scale = want.iter().flat_map(f).fold(1f64, |a, x| a.max(x.abs()));
+            for (i, w) in want.iter().enumerate() {
+                for (e, x) in f(w).into_iter().enumerate() {
+                    let got: f64 = b.cfrc_ext[i + 1][e].lane(l).into();
+                    err = err.max((got - x).abs() / scale);
+                }
+            }
+        }
+    }
+    err
+}
+
+#[test]
+fn cfrc_ext_matches_mujoco() {
+    let e64 = cfrc_ext_error::<F64x8>();
+    let e32 = cfrc_ext_error::<F32x16>();
+    eprintln!("cfrc_ext scaled error: f64 {e64:e}, f32 {e32:e}");
+    assert!(e64 <= 1e-9, "f64 {e64:e}");
+    assert!(e32 <= 1e-2, "f32 {e32:e}");
 }

@@ -257,6 +257,12 @@ pub struct EnvSnapshot {
     /// (empty in snapshots written before it was kept: restored as 0).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub qacc_warmstart: Vec<f64>,
+    /// what the task kept for each world's next step (`Task::keep`),
+    /// `[padded * PRE_DIM]` (empty for tasks that keep nothing, and in
+    /// snapshots written before it was kept: recomputed from the state, as
+    /// after a reset).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kept: Vec<f64>,
     /// simulated time of every world.
     pub time: Vec<f64>,
     /// each env's random key.

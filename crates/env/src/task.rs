@@ -45,9 +45,10 @@ pub trait Task: Sized + Clone + Default + Send + Sync + 'static {
     /// Names of the reward terms [`Task::reward`] reports separately (as
     /// Gymnasium's `info`), e.g. `["reward_dist", "reward_ctrl"]`.
     const REWARD_TERMS: &'static [&'static str] = &[];
-    /// Lanes of state [`Task::before_step`] keeps from before the control
-    /// step for [`Task::terminated`] and [`Task::reward`] (e.g. the
-    /// position before the step for a forward-progress reward).
+    /// Lanes of state [`Task::keep`] keeps per env from the end of one
+    /// control step (or a reset) for the next step's [`Task::terminated`]
+    /// and [`Task::reward`] (e.g. the position before the step for a
+    /// forward-progress reward).
     const PRE_DIM: usize = 0;
     /// Whether the env runs `horde_physics::forward` after the physics
     /// steps (and after resets), so that the derived quantities (`xpos`,
@@ -61,6 +62,12 @@ pub trait Task: Sized + Clone + Default + Send + Sync + 'static {
     /// `mj_forward`. Needed by every task whose observation reads derived
     /// quantities.
     const FORWARD_AT_RESET: bool = Self::NEEDS_FORWARD;
+    /// Whether the env runs `horde_physics::rne_post_constraint` after the
+    /// physics steps, so that `cfrc_ext` holds the contact forces per body
+    /// (Gymnasium runs `mj_rnePostConstraint` after every `mj_step`). A
+    /// reset world has zero `cfrc_ext`, as after `mj_resetData` (Gymnasium's
+    /// `set_state` runs `mj_forward`, which does not compute it).
+    const NEEDS_CFRC_EXT: bool = false;
     /// The episode return at which the task counts as solved (shown by the
     /// replay page and the tradeoff table), if the task has one.
     const SOLVE_RETURN: Option<f64> = None;
@@ -92,24 +99,28 @@ pub trait Task: Sized + Clone + Default + Send + Sync + 'static {
     /// lanes); this is where the task clips actions.
     fn apply_action<R: Real>(&self, action: &[R], ctrl: &mut [R]);
 
-    /// Keeps what `terminated` and `reward` need of the state before the
-    /// control step in `pre` (`PRE_DIM` lanes). Called after
-    /// `apply_action`, before the physics steps: `qpos`, `qvel`, `ctrl` and
-    /// `time` are the step's start; derived quantities are not valid here.
+    /// Keeps in `pre` (`PRE_DIM` lanes) what the next control step's
+    /// `terminated` and `reward` need of the state it starts from; the env
+    /// stores it per env. Called at the end of every control step (after
+    /// the physics steps and the passes `NEEDS_FORWARD` / `NEEDS_CFRC_EXT`
+    /// ask for) and after every reset or `set_state` (after the forward pass
+    /// of `FORWARD_AT_RESET`): derived quantities are what Gymnasium reads
+    /// there (after a step, those `mj_step` leaves: with RK4, its last
+    /// stage's; after a reset, those of `mj_forward`).
     #[inline(always)]
-    fn before_step<R: Real>(&self, _b: &Block<R>, _pre: &mut [R]) {}
+    fn keep<R: Real>(&self, _b: &Block<R>, _pre: &mut [R]) {}
 
     /// Writes the observation ([`Task::obs_dim`] lanes) of every world of the block.
     fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]);
 
     /// The failure condition after the control step, per lane: a positive
-    /// value (1) where terminated, 0 elsewhere. `pre` is what
-    /// `before_step` kept, `obs` the observation of the block's state.
+    /// value (1) where terminated, 0 elsewhere. `pre` is what `keep` kept
+    /// at the step's start, `obs` the observation of the block's state.
     fn terminated<R: Real>(&self, pre: &[R], b: &Block<R>, obs: &[R]) -> R;
 
     /// Reward of the control step that led to the block's current state,
-    /// with `action` the raw action of that step, `pre` what `before_step`
-    /// kept and `terminated` the value `terminated` returned. Writes the
+    /// with `action` the raw action of that step, `pre` what `keep` kept
+    /// at the step's start and `terminated` the value `terminated` returned. Writes the
     /// reward terms (`REWARD_TERMS.len()` lanes) into `terms`.
     fn reward<R: Real>(
         &self,

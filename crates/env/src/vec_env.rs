@@ -79,6 +79,9 @@ pub struct VecEnv<T: Task, R: Real> {
     /// solver's warm start is part of each world's state, as in MuJoCo
     /// (0 after a reset, as `mj_resetData` leaves it)
     warm: Vec<R>,
+    /// What [`Task::keep`] kept at the end of each env's last control step
+    /// or reset, `[nblocks * max(1, PRE_DIM)]`
+    kept: Vec<R>,
     /// Per-env state, `num_envs` rounded up to whole blocks (as every
     /// per-env buffer): the padding envs are simulated and reset like the
     /// others but never reported.
@@ -177,6 +180,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             qpos: vec![R::default(); nblocks * model.nq],
             qvel: vec![R::default(); nblocks * model.nv],
             warm: vec![R::default(); nblocks * model.nv],
+            kept: vec![R::default(); nblocks * kept_stride::<T>()],
             slots: vec![SLOT0; padded],
             obs: vec![0.0; padded * task.obs_dim()],
             final_obs: vec![0.0; padded * task.obs_dim()],
@@ -257,9 +261,34 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         if T::FORWARD_AT_RESET {
             horde_physics::forward(&self.model, b);
         }
+        self.task.keep(b, &mut sc.pre);
+        let kd = kept_stride::<T>();
+        for (k, p) in sc.pre.iter().enumerate() {
+            self.kept[bi * kd + k].set_lane(l, p.lane(l));
+        }
         self.task.observe(b, &mut sc.obs);
         for k in 0..od {
             self.obs[env * od + k] = to_f32(sc.obs[k].lane(l));
+        }
+    }
+
+    /// [`Task::keep`] of every block's current state, as after a reset
+    /// (for snapshots that do not hold it).
+    fn recompute_kept(&mut self) {
+        let (nq, nv) = (self.model.nq, self.model.nv);
+        let kd = kept_stride::<T>();
+        let sc = &mut self.scratch[0];
+        let b = &mut sc.block;
+        for bi in 0..self.slots.len() / R::LANES {
+            b.qpos.copy_from_slice(&self.qpos[bi * nq..(bi + 1) * nq]);
+            b.qvel.copy_from_slice(&self.qvel[bi * nv..(bi + 1) * nv]);
+            b.qacc_warmstart
+                .copy_from_slice(&self.warm[bi * nv..(bi + 1) * nv]);
+            if T::FORWARD_AT_RESET {
+                horde_physics::forward(&self.model, b);
+            }
+            self.task
+                .keep(b, &mut self.kept[bi * kd..bi * kd + T::PRE_DIM]);
         }
     }
 
@@ -304,8 +333,11 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         let task = &self.task;
         let nterms = T::REWARD_TERMS.len();
         let num_envs = self.num_envs;
+        let kd = kept_stride::<T>();
         (
-            self.qpos.par_chunks_mut(CHUNK_BLOCKS * nq),
+            self.qpos
+                .par_chunks_mut(CHUNK_BLOCKS * nq)
+                .zip(self.kept.par_chunks_mut(CHUNK_BLOCKS * kd)),
             self.qvel
                 .par_chunks_mut(CHUNK_BLOCKS * nv)
                 .zip(self.warm.par_chunks_mut(CHUNK_BLOCKS * nv)),
@@ -330,7 +362,8 @@ impl<T: Task, R: Real> VecEnv<T, R> {
                     num_envs,
                     actions,
                     reset_key,
-                    qpos: t.0,
+                    qpos: t.0 .0,
+                    kept: t.0 .1,
                     qvel: t.1 .0,
                     warm: t.1 .1,
                     slots: t.2,
@@ -360,6 +393,8 @@ struct Chunk<'a, T: Task, R: Real> {
     qpos: &'a mut [R],
     qvel: &'a mut [R],
     warm: &'a mut [R],
+    /// `[blocks * max(1, PRE_DIM)]`: what `Task::keep` kept
+    kept: &'a mut [R],
     slots: &'a mut [Slot],
     obs: &'a mut [f32],
     final_obs: &'a mut [f32],
@@ -379,6 +414,13 @@ impl<T: Task, R: Real> Chunk<'_, T, R> {
     fn nblocks(&self) -> usize {
         self.slots.len() / R::LANES
     }
+}
+
+/// Entries per block of `VecEnv::kept` (at least 1, so that every chunk
+/// has a slice).
+#[inline(always)]
+fn kept_stride<T: Task>() -> usize {
+    T::PRE_DIM.max(1)
 }
 
 /// Loads block `bi` of a chunk's state into the scratch block `b` (diverged
@@ -438,6 +480,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
     fn run(self) {
         let c = self.0;
         let lanes = R::LANES;
+        let kd = kept_stride::<T>();
         let (ad, od, nt) = (T::ACT_DIM, c.task.obs_dim(), T::REWARD_TERMS.len());
         let task = c.task;
         let nblocks = c.nblocks();
@@ -459,16 +502,21 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
             }
             // region: env-step
             task.apply_action(&sc.act, &mut b.ctrl);
-            task.before_step(b, &mut sc.pre);
+            let kept = &mut c.kept[bi * kd..bi * kd + T::PRE_DIM];
+            sc.pre.copy_from_slice(kept);
             for _ in 0..T::FRAME_SKIP {
                 horde_physics::step(c.model, b);
             }
             if T::NEEDS_FORWARD {
                 horde_physics::forward(c.model, b);
             }
+            if T::NEEDS_CFRC_EXT {
+                horde_physics::rne_post_constraint(b);
+            }
             task.observe(b, &mut sc.obs);
             let term = task.terminated(&sc.pre, b, &sc.obs);
             let rew = task.reward(&sc.pre, b, &sc.act, term, &mut sc.terms);
+            task.keep(b, kept);
             let bad = nonfinite_mask(b, &sc.obs);
 
             let mut reset_mask = 0u64;
@@ -517,9 +565,13 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                     horde_physics::forward(c.model, b);
                 }
                 task.observe(b, &mut sc.obs);
+                task.keep(b, &mut sc.pre);
                 for l in 0..lanes {
                     if (reset_mask >> l) & 1 == 1 {
                         let li = li0 + l;
+                        for (k, p) in sc.pre.iter().enumerate() {
+                            c.kept[bi * kd + k].set_lane(l, p.lane(l));
+                        }
                         for k in 0..od {
                             c.obs[li * od + k] = to_f32(sc.obs[k].lane(l));
                         }
@@ -550,6 +602,7 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
     fn run(self) {
         let c = self.chunk;
         let lanes = R::LANES;
+        let kd = kept_stride::<T>();
         let (od, nt) = (c.task.obs_dim(), T::REWARD_TERMS.len());
         let task = c.task;
         let nblocks = c.nblocks();
@@ -581,6 +634,7 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
                 horde_physics::forward(c.model, b);
             }
             task.observe(b, &mut sc.obs);
+            task.keep(b, &mut c.kept[bi * kd..bi * kd + T::PRE_DIM]);
             for l in 0..lanes {
                 let li = li0 + l;
                 for k in 0..od {
@@ -704,6 +758,11 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
             qpos: lanes(&self.qpos),
             qvel: lanes(&self.qvel),
             qacc_warmstart: lanes(&self.warm),
+            kept: if T::PRE_DIM == 0 {
+                Vec::new()
+            } else {
+                lanes(&self.kept)
+            },
             time: self.slots.iter().map(|s| s.time).collect(),
             keys: self.slots.iter().map(|s| s.key.0).collect(),
             steps: self.slots.iter().map(|s| s.ep.steps).collect(),
@@ -748,6 +807,14 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
             ("episode", s.episode.len(), padded),
             ("obs", s.obs.len(), self.obs.len()),
         ];
+        let kept = s.kept.len();
+        if kept != 0 && kept != self.kept.len() * R::LANES {
+            return mismatch(
+                "kept",
+                format!("{} values", self.kept.len() * R::LANES),
+                format!("{kept}"),
+            );
+        }
         let warm = s.qacc_warmstart.len();
         if warm != 0 && warm != self.warm.len() * R::LANES {
             return mismatch(
@@ -779,6 +846,11 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
             slot.ep.steps = s.steps[i];
             slot.ep.ret = s.ret[i];
             slot.ep.episode = s.episode[i];
+        }
+        if kept != 0 {
+            from_lanes(&mut self.kept, &s.kept);
+        } else if T::PRE_DIM > 0 {
+            self.recompute_kept();
         }
         self.obs.copy_from_slice(&s.obs);
         for (k, sc) in self.scratch.iter_mut().enumerate() {

@@ -8,6 +8,7 @@
 //! observations against `resets[]`.
 
 use horde_env::episode::classify;
+use horde_env::tasks::ant::Ant;
 use horde_env::tasks::half_cheetah::HalfCheetah;
 use horde_env::tasks::hopper::Hopper;
 use horde_env::tasks::inverted_double_pendulum::InvertedDoublePendulum;
@@ -91,18 +92,29 @@ fn replay<T: Task>(task: &T, name: &str) -> Errors {
         b.set_world(0, &f64s(&s["qpos"]), &f64s(&s["qvel"]));
         b.qacc_warmstart
             .copy_from_slice(&f64s(&s["qacc_warmstart"]));
+        if starts.contains(&i) {
+            // an episode's first step: what the reset kept (after the
+            // reset's forward pass; `set_world` zeroes `cfrc_ext`, as
+            // mj_resetData does); otherwise `pre` is what the replay of
+            // the previous step kept (the next state's, up to round-off)
+            horde_physics::forward(&m, b);
+            task.keep(b, &mut pre);
+        }
         act.copy_from_slice(&f64s(&s["action"]));
         task.apply_action(&act, &mut b.ctrl);
-        task.before_step(b, &mut pre);
         for _ in 0..T::FRAME_SKIP {
             horde_physics::step(&m, b);
         }
         if T::NEEDS_FORWARD {
             horde_physics::forward(&m, b);
         }
+        if T::NEEDS_CFRC_EXT {
+            horde_physics::rne_post_constraint(b);
+        }
         task.observe(b, &mut obs);
         let term = task.terminated(&pre, b, &obs);
         let rew = task.reward(&pre, b, &act, term, &mut terms);
+        task.keep(b, &mut pre);
         for (x, r) in obs.iter().zip(f64s(&s["obs"])) {
             err.obs = err.obs.max(scaled(*x, r));
         }
@@ -138,16 +150,17 @@ fn replay<T: Task>(task: &T, name: &str) -> Errors {
 }
 
 /// Checks the errors against `tol`, and the reward and reward terms
-/// `f32_terms` against `F32_TOL` where Gymnasium computes them in `float32`.
+/// `f32_terms` against [`f32_tol`] where Gymnasium computes them in `float32`.
 fn check<T: Task>(err: &Errors, tol: f64, f32_terms: &[&str]) {
+    let f32_tol = f32_tol::<T>();
     assert!(err.steps >= 300);
     assert!(err.obs <= tol, "obs {:e} > {tol:e}", err.obs);
-    let rtol = if f32_terms.is_empty() { tol } else { F32_TOL };
+    let rtol = if f32_terms.is_empty() { tol } else { f32_tol };
     assert!(err.reward <= rtol, "reward {:e} > {rtol:e}", err.reward);
     for (k, e) in err.terms.iter().enumerate() {
         let name = T::REWARD_TERMS[k];
         let tol = if f32_terms.contains(&name) {
-            F32_TOL
+            f32_tol
         } else {
             tol
         };
@@ -157,9 +170,13 @@ fn check<T: Task>(err: &Errors, tol: f64, f32_terms: &[&str]) {
 }
 
 /// Where Gymnasium computes a reward term from the `float32` action
-/// (Reacher's `reward_ctrl = -np.square(action).sum()`: `float32`
-/// arithmetic), its value has `float32` rounding: one `f32` epsilon.
-const F32_TOL: f64 = f32::EPSILON as f64;
+/// (`reward_ctrl = -weight * np.square(action).sum()`: `float32`
+/// arithmetic), its value has `float32` rounding: `ACT_DIM` squares, the
+/// additions and the weight, each rounded once, bound it by `(ACT_DIM + 1)
+/// eps / 2` relative (1.5 eps for Reacher's 2 actions, 4.5 eps for Ant's 8).
+fn f32_tol<T: Task>() -> f64 {
+    (T::ACT_DIM + 1) as f64 * f32::EPSILON as f64 / 2.0
+}
 
 /// Mean and population standard deviation.
 fn moments(x: &[f64]) -> (f64, f64) {
@@ -283,6 +300,51 @@ fn walker2d_matches_gymnasium() {
     assert_eq!((err.terminated, err.truncated), (15, 0), "{err:?}");
 }
 
+#[test]
+fn ant_matches_gymnasium() {
+    let err = replay(&Ant::default(), "ant");
+    // a free joint under RK4 (MuJoCo 4.0.1's stage transport), contacts
+    // through the Newton solver, cfrc_ext from mj_rnePostConstraint in the
+    // observation and the contact cost
+    check::<Ant>(&err, 1e-8, &["reward_ctrl"]);
+    assert!(
+        err.terms[0] <= 1e-8 && err.terms[2] <= 1e-8 && err.terms[3] == 0.0,
+        "{err:?}"
+    );
+    assert_eq!((err.terminated, err.truncated), (3, 0), "{err:?}");
+}
+
+/// Ant's healthy rule is a closed interval on the torso height, and its
+/// observation drops the contact forces on request.
+#[test]
+fn ant_healthy_rule_and_observation_layout() {
+    let m = model::<Ant>();
+    let mut d = Data::<f64>::new(&m, 1).unwrap();
+    let b = &mut d.blocks[0];
+    let t = Ant::default();
+    assert_eq!(t.obs_dim(), 105);
+    let mut q = m.qpos0.clone();
+    let v = vec![0.0; m.nv];
+    for (z, healthy) in [(0.2, true), (1.0, true), (0.19, false), (1.01, false)] {
+        q[2] = z;
+        b.set_world(0, &q, &v);
+        assert_eq!(
+            t.terminated(&[0.0], b, &[]),
+            (!healthy) as u8 as f64,
+            "z {z}"
+        );
+    }
+    let no_cfrc = Ant::from_params(&horde_env::TaskParams::from_iter([(
+        "include_cfrc_ext_in_observation".to_string(),
+        serde_json::json!(false),
+    )]))
+    .unwrap();
+    assert_eq!(no_cfrc.obs_dim(), 27);
+    let mut o = vec![0.0; 27];
+    no_cfrc.observe(b, &mut o);
+    assert_eq!(&o[..13], &q[2..]);
+}
+
 /// With the x position in the observation, the observation is `qpos` then
 /// `qvel` whole: one longer, the rest unchanged.
 #[test]
@@ -354,6 +416,17 @@ fn locomotion_reset_distributions() {
     for (q, v) in fixture_resets("walker2d") {
         assert!(q.iter().zip(&m.qpos0).all(|(x, c)| (x - c).abs() <= 5e-3));
         assert!(v.iter().all(|x| x.abs() <= 5e-3));
+    }
+    let m = model::<Ant>();
+    let (q, v) = resets(&Ant::default(), &m, 20000);
+    for j in 0..m.nq {
+        assert_uniform(&column(&q, j), m.qpos0[j], 0.1, "ant qpos");
+    }
+    for j in 0..m.nv {
+        assert_normal(&column(&v, j), 0.0, 0.1, "ant qvel");
+    }
+    for (q, _) in fixture_resets("ant") {
+        assert!(q.iter().zip(&m.qpos0).all(|(x, c)| (x - c).abs() <= 0.1));
     }
 }
 

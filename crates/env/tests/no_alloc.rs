@@ -3,46 +3,32 @@
 
 use horde_env::random::uniform_actions;
 use horde_env::{make, EnvConfig, Key, Precision};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        System.realloc(ptr, layout, new_size)
-    }
-}
+use horde_physics::testing::CountingAlloc;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc::new();
 
 /// Allocations made by 200 steps of a 1000-env batch of `task` (after 200
 /// warm-up steps) in a pool of `threads` workers.
 fn allocs_per_200_steps(task: &str, threads: usize, precision: Precision) -> usize {
+    allocs_per_steps(task, threads, precision, 1000, 200, 1000)
+}
+
+/// Allocations made by `steps` steps of an `n`-env batch of `task` (after
+/// `steps` warm-up steps), with at least `min_ended` episodes ending in them.
+fn allocs_per_steps(
+    task: &str,
+    threads: usize,
+    precision: Precision,
+    n: usize,
+    steps: u32,
+    min_ended: usize,
+) -> usize {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        // 1000 envs: several chunks of blocks, a partial last block.
-        let n = 1000;
         let mut env = make(
             task,
             &EnvConfig {
@@ -54,20 +40,19 @@ fn allocs_per_200_steps(task: &str, threads: usize, precision: Precision) -> usi
         env.reset(Key::from_seed(1));
         let mut actions = vec![0.0f32; n * env.act_dim()];
         let mut ended = 0;
-        for t in 0..200 {
-            uniform_actions(Key::from_seed(2), t, &mut actions);
+        for t in 0..steps {
+            uniform_actions(Key::from_seed(2), t as u64, &mut actions);
             env.step(&actions);
         }
-        ALLOCS.store(0, Ordering::SeqCst);
-        COUNTING.store(true, Ordering::SeqCst);
-        for t in 200..400 {
-            uniform_actions(Key::from_seed(2), t, &mut actions);
+        GLOBAL.start();
+        for t in steps..2 * steps {
+            uniform_actions(Key::from_seed(2), t as u64, &mut actions);
             let v = env.step(&actions);
             ended += v.episode_length.iter().filter(|&&l| l > 0).count();
         }
-        COUNTING.store(false, Ordering::SeqCst);
-        assert!(ended > 1000, "autoresets happened: {ended}");
-        ALLOCS.load(Ordering::SeqCst)
+        let allocs = GLOBAL.stop();
+        assert!(ended >= min_ended, "autoresets happened: {ended}");
+        allocs
     })
 }
 
@@ -91,5 +76,14 @@ fn step_does_not_allocate() {
     // sampling in Reacher's reset (episodes of 50 steps).
     for task in ["inverted_pendulum", "inverted_double_pendulum", "reacher"] {
         assert_eq!(allocs_per_200_steps(task, 1, Precision::F32), 0, "{task}");
+    }
+    // The contact tasks: collisions and contact rows, the kept state, Ant's
+    // cfrc_ext (mj_rnePostConstraint) and forward passes at reset (Hopper
+    // falls often).
+    for (task, steps, min_ended) in [("hopper", 40, 100), ("ant", 10, 0)] {
+        for precision in [Precision::F32, Precision::F64] {
+            let a = allocs_per_steps(task, 1, precision, 1000, steps, min_ended);
+            assert_eq!(a, 0, "{task} {precision:?}");
+        }
     }
 }

@@ -148,7 +148,7 @@ fn parameters_change_the_task() {
 }
 
 /// A task whose reward is forward progress `(x_after - x_before) / dt`
-/// (the state before the step through `before_step`), on the cartpole model.
+/// (the state before the step kept by `keep`), on the cartpole model.
 #[derive(Clone, Copy, Default)]
 struct Progress;
 
@@ -179,7 +179,7 @@ impl Task for Progress {
     fn apply_action<R: Real>(&self, action: &[R], ctrl: &mut [R]) {
         ctrl[0] = action[0];
     }
-    fn before_step<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
+    fn keep<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
         pre[0] = b.qpos[0];
     }
     fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]) {

@@ -89,6 +89,10 @@ pub struct Block<R: Real> {
     pub cacc: Vec<[R; 6]>,
     /// cfrc_body: body spatial forces of the bias RNE (nbody x 6)
     pub cfrc_body: Vec<[R; 6]>,
+    /// cfrc_ext: external (contact) forces per body, com-based torque:force
+    /// (nbody x 6); computed only by [`crate::smooth::rne_post_constraint`]
+    /// (as MuJoCo computes it only in `mj_rnePostConstraint`), zero until then
+    pub cfrc_ext: Vec<[R; 6]>,
     /// qM: joint-space inertia in MuJoCo's sparse layout (nM): row `i`
     /// holds `M(i, i)` then `M(i, j)` for the ancestor dofs `j` of `i`,
     /// nearest first, from `Consts::m_adr[i]` (see `Consts::m_col`)
@@ -163,6 +167,7 @@ impl<R: Real> Block<R> {
             cvel: vec![[z; 6]; nb],
             cacc: vec![[z; 6]; nb],
             cfrc_body: vec![[z; 6]; nb],
+            cfrc_ext: vec![[z; 6]; nb],
             qM: vec![z; nm],
             qLD: vec![z; nm],
             qLDiagInv: vec![z; nv],
@@ -182,7 +187,8 @@ impl<R: Real> Block<R> {
     }
 
     /// Puts lane `i` in state (`qpos`, `qvel`) with zero `ctrl`, zero
-    /// `qacc_warmstart` and time 0 (as `mj_resetData` leaves them), and
+    /// `qacc_warmstart`, zero `cfrc_ext` and time 0 (as `mj_resetData`
+    /// leaves them), and
     /// clears its `diverged` flag. Derived quantities are refreshed by
     /// the next `forward`/`step`.
     ///
@@ -203,6 +209,11 @@ impl<R: Real> Block<R> {
         }
         for d in self.qacc_warmstart.iter_mut() {
             d.set_lane_f64(i, 0.0);
+        }
+        for f in self.cfrc_ext.iter_mut() {
+            for d in f.iter_mut() {
+                d.set_lane_f64(i, 0.0);
+            }
         }
         self.time[i] = 0.0;
         self.diverged[i] = false;

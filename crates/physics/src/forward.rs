@@ -170,6 +170,14 @@ pub fn step<R: Real>(m: &Model, b: &mut Block<R>) {
     step_block(b);
 }
 
+/// mj_rnePostConstraint on one block ([`crate::smooth::rne_post_constraint`]:
+/// `cfrc_ext` from the contacts and constraint forces the block holds).
+#[inline]
+pub fn rne_post_constraint<R: Real>(b: &mut Block<R>) {
+    let c = b.consts.clone();
+    crate::smooth::rne_post_constraint(&c, b);
+}
+
 /// [`forward`] without the model argument.
 #[inline]
 pub fn forward_block<R: Real>(b: &mut Block<R>) {

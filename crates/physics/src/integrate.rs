@@ -6,7 +6,7 @@ use crate::data::Block;
 use crate::model::JointType;
 use crate::real::Real;
 use crate::smooth::{factor_i, solve_ld};
-use crate::spatial::{axis_angle_quat, normalize4, quat_mul};
+use crate::spatial::{axis_angle_quat, dexp_inv, normalize4, quat_mul};
 
 /// Storage of RK4's stages (MuJoCo's `X[i]` and `F[i]`); empty with Euler.
 #[derive(Clone, Debug)]
@@ -19,6 +19,10 @@ pub struct Rk4Scratch<R: Real> {
     pub qacc: Vec<R>,
     /// the weighted velocity and acceleration `dX` (2 x nv)
     pub dx: Vec<R>,
+    /// the weighted velocity `dX_q` that placed each stage (4 x nv; stage
+    /// 0's is zero): a quaternion joint's stage rotation from `qpos0` is
+    /// `exp(h dX_q)`. Empty without quaternion joints.
+    pub dxq: Vec<R>,
     /// time at the start of the step (LANES)
     pub time0: Vec<f64>,
 }
@@ -36,6 +40,7 @@ impl<R: Real> Rk4Scratch<R> {
             qvel: vec![z; 4 * nv],
             qacc: vec![z; 4 * nv],
             dx: vec![z; 2 * nv],
+            dxq: vec![z; if c.has_quat { 4 * nv } else { 0 }],
             time0: vec![0.0; R::LANES],
         }
     }
@@ -155,12 +160,44 @@ pub fn rk4_save_stage<R: Real>(c: &Consts<R>, b: &mut Block<R>, i: usize) {
     }
     b.rk4.qvel[i * nv..(i + 1) * nv].copy_from_slice(&b.qvel);
     b.rk4.qacc[i * nv..(i + 1) * nv].copy_from_slice(&b.qacc);
+    if c.has_quat && i > 0 {
+        rk4_transport_vel(c, b, i);
+    }
+}
+
+/// (stage `i`'s qvel and placing offset) => (stage `i`'s qvel, as a rate of the exponential coordinates at `qpos0`)
+///
+/// MuJoCo 4.0.1's RK4 on quaternion joints: stage `i`'s body-frame angular
+/// velocity `w` is taken at the rotation `q0 exp(theta)` (`theta = h
+/// dX_q`), so before the tableau sums it with the other stages' it becomes
+/// `d theta / dt = dexp^-1(theta) w` ([`crate::spatial::dexp_inv`]), the
+/// same tangent space as stage 0's. Hinge, slide and a free joint's
+/// translation are left as they are. Checked on 4.0.1 (Ant): without it a
+/// step is 1e-5 off in qpos, with it within round-off.
+#[inline(always)]
+fn rk4_transport_vel<R: Real>(c: &Consts<R>, b: &mut Block<R>, i: usize) {
+    let nv = c.nv;
+    let h = c.timestep;
+    for jc in &c.jnt {
+        let va = match jc.jtype {
+            JointType::Hinge | JointType::Slide => continue,
+            JointType::Free => jc.dofadr + 3,
+            JointType::Ball => jc.dofadr,
+        };
+        let o = i * nv + va;
+        let d = &b.rk4.dxq[o..o + 3];
+        let theta = [d[0] * h, d[1] * h, d[2] * h];
+        let v = &mut b.rk4.qvel[o..o + 3];
+        let r = dexp_inv(theta, [v[0], v[1], v[2]]);
+        v.copy_from_slice(&r);
+    }
 }
 
 /// (RK4's stage storage) => (qpos, qvel, time of stage `i`, i in 1..4)
 ///
 /// mj_RungeKutta before stage `i`'s forward pass: `dX = sum_j A(i-1, j)
-/// (qvel_j, qacc_j)` from the tableau, `qpos = qpos0 (+) h dX_q`, `qvel =
+/// (qvel_j, qacc_j)` from the tableau (a quaternion joint's `qvel_j`
+/// transported by [`rk4_transport_vel`]), `qpos = qpos0 (+) h dX_q`, `qvel =
 /// qvel0 + h dX_v`, `time = time0 + h sum_j A(i-1, j)`.
 #[inline(always)]
 pub fn rk4_prepare_stage<R: Real>(c: &Consts<R>, b: &mut Block<R>, i: usize) {
@@ -179,6 +216,9 @@ pub fn rk4_prepare_stage<R: Real>(c: &Consts<R>, b: &mut Block<R>, i: usize) {
             b.rk4.dx[k] += b.rk4.qvel[j * nv + k] * a;
             b.rk4.dx[nv + k] += b.rk4.qacc[j * nv + k] * a;
         }
+    }
+    if c.has_quat {
+        b.rk4.dxq[i * nv..(i + 1) * nv].copy_from_slice(&b.rk4.dx[..nv]);
     }
     b.qpos[..nq].copy_from_slice(&b.rk4.qpos0[..nq]);
     {

@@ -112,7 +112,7 @@ pub use batch::{forward_batch, step_batch, step_batch_with, StepReport, CHUNK_BL
 pub use check::PhysicsError;
 pub use consts::Consts;
 pub use data::{Block, Data};
-pub use forward::{forward, step};
+pub use forward::{forward, rne_post_constraint, step};
 pub use model::{
     disable, Cone, GeomType, Integrator, JointType, Model, Opt, Solver, SOLIMP, SOLREF,
 };

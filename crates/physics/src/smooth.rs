@@ -1,12 +1,12 @@
 //! The smooth-dynamics stages of `mj_forward` (MuJoCo's
 //! `engine_core_smooth.c`): kinematics, com_pos, crb, make_m, factor_m
-//! (and the solves), com_vel, rne. Each takes the model constants and one
+//! (and the solves), com_vel, rne, and rne_post_constraint's `cfrc_ext`. Each takes the model constants and one
 //! block, `#[inline(always)]`; the first doc line is the data contract.
 
 use crate::consts::{Consts, MINVAL};
 use crate::data::Block;
 use crate::model::JointType;
-use crate::real::Real;
+use crate::real::{Mask, Real};
 use crate::spatial::*;
 
 /// (qpos) => (xpos, xquat, xmat, xipos, ximat, xanchor, xaxis, geom_xpos, geom_xmat)
@@ -455,5 +455,78 @@ pub fn rne<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     }
     for j in 0..c.nv {
         b.qfrc_bias[j] = dot6(&b.cdof[j], &b.cfrc_body[c.dof_bodyid[j]]);
+    }
+}
+
+/// (contacts, efc_force, subtree_com) => (cfrc_ext)
+///
+/// mj_rnePostConstraint's `cfrc_ext`: each contact with rows turns its
+/// rows' forces into the contact frame's force and torque
+/// (mj_contactForce: mju_decodePyramid, `f_n = sum(pyramid)`, `f_k = mu_k
+/// (p_2k - p_2k+1)`), rotates them to the world frame and moves them from
+/// `contact.pos` to the body's `subtree_com` of its root, subtracted from
+/// geom 1's body and added to geom 2's (never the world's). horde has no
+/// `xfrc_applied` nor equality constraints, so contacts are the only
+/// external forces. `cacc` and `cfrc_int`, which MuJoCo computes here too,
+/// are not computed. Derived quantities are read as they are (after
+/// [`crate::step`] with RK4: its last stage's, as after `mj_step`).
+#[inline(always)]
+pub fn rne_post_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
+    for f in b.cfrc_ext.iter_mut() {
+        *f = [z; 6];
+    }
+    for (s, cc) in c.contacts.iter().enumerate() {
+        let on = b.efc.present[cc.row0];
+        if on.none() {
+            continue;
+        }
+        let p = &b.efc.force[cc.row0..cc.row0 + cc.nrow];
+        let mut lf = [z; 6];
+        if cc.dim == 1 {
+            lf[0] = p[0];
+        } else {
+            for &x in p {
+                lf[0] += x;
+            }
+            for j in 0..cc.dim - 1 {
+                lf[j + 1] = (p[2 * j] - p[2 * j + 1]) * R::splat(cc.friction[j]);
+            }
+        }
+        let fr = &b.contact.frame[s];
+        let rot = |v: [R; 3]| {
+            [
+                fr[0] * v[0] + fr[3] * v[1] + fr[6] * v[2],
+                fr[1] * v[0] + fr[4] * v[1] + fr[7] * v[2],
+                fr[2] * v[0] + fr[5] * v[1] + fr[8] * v[2],
+            ]
+        };
+        let torque = rot([lf[3], lf[4], lf[5]]);
+        let force = rot([lf[0], lf[1], lf[2]]);
+        for (side, &g) in cc.geom.iter().enumerate() {
+            let k = c.geom[g].body;
+            if k == 0 {
+                continue;
+            }
+            let dif = crate::spatial::sub3(b.subtree_com[c.body[k].root], b.contact.pos[s]);
+            let t = crate::spatial::cross3(dif, force);
+            let v = [
+                torque[0] - t[0],
+                torque[1] - t[1],
+                torque[2] - t[2],
+                force[0],
+                force[1],
+                force[2],
+            ];
+            let out = &mut b.cfrc_ext[k];
+            for e in 0..6 {
+                let x = R::blend(on, v[e], z);
+                if side == 0 {
+                    out[e] -= x;
+                } else {
+                    out[e] += x;
+                }
+            }
+        }
     }
 }

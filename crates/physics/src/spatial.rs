@@ -121,6 +121,35 @@ pub fn axis_angle_quat<R: Real>(axis: [R; 3], angle: R) -> [R; 4] {
     [c, axis[0] * s, axis[1] * s, axis[2] * s]
 }
 
+/// `dexp^-1(theta) w = w + theta x w / 2 + c(|theta|) theta x (theta x w)`,
+/// `c(t) = (1 - (t/2) cot(t/2)) / t^2`: the rate of the exponential
+/// coordinates `theta` of a rotation `q0 exp(theta)` turning at body-frame
+/// angular velocity `w` (Bortz's equation). Below `t = 0.1`, `c` is its
+/// series to `t^6` (the closed form loses digits to cancellation there;
+/// the series' first omitted term is below 3e-17 of `c`).
+#[inline(always)]
+pub fn dexp_inv<R: Real>(theta: [R; 3], w: [R; 3]) -> [R; 3] {
+    let t2 = theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2];
+    let t = t2.sqrt();
+    let series = R::splat(1.0 / 12.0)
+        + t2 * (R::splat(1.0 / 720.0)
+            + t2 * (R::splat(1.0 / 30240.0) + t2 * R::splat(1.0 / 1209600.0)));
+    let small = t.lt_mask(R::splat(0.1));
+    // the closed form, on a safe angle where the series is used
+    let x = R::blend(small, R::splat(1.0), t * R::splat(0.5));
+    let (s, co) = x.sin_cos();
+    let closed = (R::splat(1.0) - x * co / s) / (x * x * R::splat(4.0));
+    let k = R::blend(small, series, closed);
+    let tw = cross3(theta, w);
+    let ttw = cross3(theta, tw);
+    let half = R::splat(0.5);
+    [
+        w[0] + tw[0] * half + ttw[0] * k,
+        w[1] + tw[1] * half + ttw[1] * k,
+        w[2] + tw[2] * half + ttw[2] * k,
+    ]
+}
+
 /// `dot(a, b)` of 6-vectors, summed left to right.
 #[inline(always)]
 pub fn dot6<R: Real>(a: &[R; 6], b: &[R; 6]) -> R {
@@ -420,5 +449,34 @@ mod tests {
         // normalize3 below mjMINVAL: (1, 0, 0) and the norm
         let (d, l) = normalize3([1e-16f64, 0.0, 0.0]);
         assert_eq!((d, l), ([1.0, 0.0, 0.0], 1e-16));
+    }
+
+    #[test]
+    fn dexp_inv_is_the_rate_of_the_exponential_coordinates() {
+        // exp(theta + eps dexp_inv(theta, w)) = exp(theta) exp(eps w) + O(eps^2),
+        // on both sides of the series' threshold
+        let expq = |v: [f64; 3]| {
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            axis_angle_quat([v[0] / n, v[1] / n, v[2] / n], n)
+        };
+        let w = [0.7, -1.3, 0.4];
+        for theta in [[0.03, -0.02, 0.05], [0.9, 0.4, -0.6], [1e-9, 2e-9, 0.0]] {
+            let eps = 1e-7;
+            let u = dexp_inv(theta, w);
+            let a = expq([
+                theta[0] + eps * u[0],
+                theta[1] + eps * u[1],
+                theta[2] + eps * u[2],
+            ]);
+            let b = quat_mul(expq(theta), expq([eps * w[0], eps * w[1], eps * w[2]]));
+            for k in 0..4 {
+                assert!((a[k] - b[k]).abs() < 1e-13, "{theta:?}: {a:?} vs {b:?}");
+            }
+        }
+        // the two forms of c agree at the threshold: `1 - c t^2` moves by
+        // 2 c t dt = 3.3e-14 between the two points; a wrong series term
+        // would show as 1e-6 or more
+        let at = |t: f64| dexp_inv([t, 0.0, 0.0], [0.0, 1.0, 0.0])[1];
+        assert!((at(0.1 - 1e-12) - at(0.1 + 1e-12)).abs() < 1e-13);
     }
 }

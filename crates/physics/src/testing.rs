@@ -6,6 +6,65 @@
 
 use crate::model::{GeomType, JointType, Model, Opt, SOLIMP, SOLREF};
 use serde_json::Value;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// The system allocator, counting allocations (and reallocations) while
+/// switched on: the no-allocation tests install it with
+/// `#[global_allocator] static A: CountingAlloc = CountingAlloc::new();`
+/// (the count is global to the process: one counting test per binary).
+pub struct CountingAlloc {
+    counting: AtomicBool,
+    allocs: AtomicUsize,
+}
+
+impl CountingAlloc {
+    pub const fn new() -> Self {
+        CountingAlloc {
+            counting: AtomicBool::new(false),
+            allocs: AtomicUsize::new(0),
+        }
+    }
+
+    /// Zeroes the count and starts counting.
+    pub fn start(&self) {
+        self.allocs.store(0, Ordering::SeqCst);
+        self.counting.store(true, Ordering::SeqCst);
+    }
+
+    /// Stops counting; the allocations since [`CountingAlloc::start`].
+    pub fn stop(&self) -> usize {
+        self.counting.store(false, Ordering::SeqCst);
+        self.allocs.load(Ordering::SeqCst)
+    }
+
+    fn count(&self) {
+        if self.counting.load(Ordering::Relaxed) {
+            self.allocs.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+impl Default for CountingAlloc {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+// SAFETY: forwards every call to the system allocator, only counting.
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        self.count();
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        self.count();
+        System.realloc(ptr, layout, new_size)
+    }
+}
 
 pub struct JointSpec {
     pub hinge: bool,

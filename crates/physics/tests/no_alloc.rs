@@ -4,37 +4,10 @@
 //! lanes. (`step_batch` itself allocates one small vector per call, for
 //! its divergence report, not per step.)
 
-use horde_physics::testing::{fixture_v2, from_fixture_v2};
+use horde_physics::testing::{fixture_v2, from_fixture_v2, CountingAlloc};
 use horde_physics::{step, step_batch, Data, F32x16, F64x8, Real};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        System.realloc(ptr, layout, new_size)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc::new();
 
 /// Allocations made by 50 steps of 100 Hopper worlds started from the
 /// fixture's recorded states (after 20 warm-up steps); also the number of contacts present at the end (so that the count
@@ -59,16 +32,15 @@ fn allocs<R: Real>() -> (usize, usize) {
         d.set_ctrl(w, &v(&c["ctrl"][t]));
     }
     step_batch(&m, &mut d, 20);
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    GLOBAL.start();
     for _ in 0..50 {
         for b in d.blocks.iter_mut() {
             step(&m, b);
         }
     }
-    COUNTING.store(false, Ordering::SeqCst);
+    let allocs = GLOBAL.stop();
     let ncon = (0..n).map(|w| d.contacts(w).len()).sum();
-    (ALLOCS.load(Ordering::SeqCst), ncon)
+    (allocs, ncon)
 }
 
 #[test]

@@ -175,6 +175,34 @@ impl Default for PpoConfig {
 }
 // endregion
 
+/// A TOML value as JSON, with TOML's `inf`, `-inf` and `nan` (which JSON
+/// cannot hold) as the strings `"inf"`, `"-inf"`, `"nan"`: what the task
+/// parameters' interval bounds accept (`healthy_z_range = [0.7, inf]`).
+fn toml_to_json(v: toml::Value) -> serde_json::Value {
+    use serde_json::Value as J;
+    match v {
+        toml::Value::String(s) => J::String(s),
+        toml::Value::Integer(i) => J::from(i),
+        toml::Value::Float(x) if x.is_finite() => J::from(x),
+        toml::Value::Float(x) => J::String(
+            if x.is_nan() {
+                "nan"
+            } else if x > 0.0 {
+                "inf"
+            } else {
+                "-inf"
+            }
+            .into(),
+        ),
+        toml::Value::Boolean(b) => J::Bool(b),
+        toml::Value::Datetime(d) => J::String(d.to_string()),
+        toml::Value::Array(a) => J::Array(a.into_iter().map(toml_to_json).collect()),
+        toml::Value::Table(t) => {
+            J::Object(t.into_iter().map(|(k, v)| (k, toml_to_json(v))).collect())
+        }
+    }
+}
+
 impl PpoConfig {
     /// Reads a TOML file (every key optional; unknown keys are errors).
     pub fn from_toml_file(path: &Path) -> Result<PpoConfig, ConfigError> {
@@ -207,10 +235,7 @@ impl PpoConfig {
             } else {
                 k
             };
-            obj.insert(
-                k,
-                serde_json::to_value(v).map_err(|e| parse(e.to_string()))?,
-            );
+            obj.insert(k, toml_to_json(v));
         }
         serde_json::from_value(base).map_err(|e| parse(e.to_string()))
     }
@@ -442,6 +467,14 @@ mod tests {
         };
         let c = base.overlay_toml_file(&p).unwrap();
         assert_eq!((c.num_envs, c.learning_rate), (8, 0.01));
+        // TOML's inf in a task parameter reaches the task as "inf" (JSON has
+        // no infinity)
+        std::fs::write(&p, "[task_params]\nhealthy_z_range = [0.7, inf]\n").unwrap();
+        let t = base.overlay_toml_file(&p).unwrap();
+        assert_eq!(
+            t.task_params["healthy_z_range"],
+            serde_json::json!([0.7, "inf"])
+        );
         let d = c.differences(&base);
         assert_eq!(
             d,

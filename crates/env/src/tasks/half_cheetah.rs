@@ -95,9 +95,7 @@ impl Task for HalfCheetah {
         let (kq, kv) = key.split();
         let s = self.reset_noise_scale;
         super::qpos0_plus_uniform(m, kq, s, qpos);
-        for (j, v) in qvel.iter_mut().enumerate() {
-            *v = kv.normal(j as u64) * s;
-        }
+        super::normal_noise(kv, s, qvel);
     }
 
     #[inline(always)]
@@ -106,7 +104,7 @@ impl Task for HalfCheetah {
     }
 
     #[inline(always)]
-    fn before_step<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
+    fn keep<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
         keep_x(b, pre);
     }
 

@@ -148,7 +148,7 @@ impl Task for Hopper {
     }
 
     #[inline(always)]
-    fn before_step<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
+    fn keep<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
         keep_x(b, pre);
     }
 

@@ -108,9 +108,7 @@ impl Task for InvertedDoublePendulum {
         let (kq, kv) = key.split();
         let s = self.reset_noise_scale;
         super::qpos0_plus_uniform(m, kq, s, qpos);
-        for (j, v) in qvel.iter_mut().enumerate() {
-            *v = kv.normal(j as u64) * s;
-        }
+        super::normal_noise(kv, s, qvel);
     }
 
     #[inline(always)]

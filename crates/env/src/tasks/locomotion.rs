@@ -7,7 +7,7 @@
 use crate::task::clip;
 use horde_physics::{Block, Model, Real};
 
-/// `pre[0] = qpos[0]`: the root's x before the control step.
+/// `pre[0] = qpos[0]`: the root's x, kept for the next control step.
 #[inline(always)]
 pub(crate) fn keep_x<R: Real>(b: &Block<R>, pre: &mut [R]) {
     pre[0] = b.qpos[0];

@@ -3,10 +3,11 @@
 //!
 //! The Gymnasium MuJoCo v5 tasks ([`inverted_pendulum`],
 //! [`inverted_double_pendulum`], [`reacher`], [`half_cheetah`], [`hopper`],
-//! [`walker2d`]) follow Gymnasium 1.2.2's
+//! [`walker2d`], [`ant`]) follow Gymnasium 1.2.2's
 //! definitions; their models come from Gymnasium (MIT, see
 //! `assets/models/LICENSE-gymnasium.txt`).
 
+pub mod ant;
 pub mod cartpole;
 pub mod half_cheetah;
 pub mod hopper;
@@ -71,6 +72,7 @@ registry!(
     half_cheetah::HalfCheetah,
     hopper::Hopper,
     walker2d::Walker2d,
+    ant::Ant,
 );
 // endregion
 
@@ -125,6 +127,14 @@ pub(crate) fn qpos0_plus_uniform(m: &Model, key: Key, s: f64, qpos: &mut [f64]) 
 pub(crate) fn uniform_noise(key: Key, s: f64, out: &mut [f64]) {
     for (j, v) in out.iter_mut().enumerate() {
         *v = key.uniform_range(j as u64, -s, s);
+    }
+}
+
+/// `out[j] = s N(0, 1)` from `key` with counter `j` (f64 normals):
+/// Gymnasium's `scale * standard_normal(n)`.
+pub(crate) fn normal_noise(key: Key, s: f64, out: &mut [f64]) {
+    for (j, v) in out.iter_mut().enumerate() {
+        *v = key.normal(j as u64) * s;
     }
 }
 
