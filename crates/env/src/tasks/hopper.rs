@@ -22,13 +22,9 @@
 //! - terminated: not healthy (when `terminate_when_unhealthy`); truncated:
 //!   at 1000 control steps.
 
-use super::locomotion::{
-    ctrl_cost, inside, interval, keep_x, observe_state, one_where, x_velocity,
-};
-use crate::task::{check_finite, check_nonnegative, params_from_serde, params_to_serde};
-use crate::task::{Task, TaskParams};
-use horde_physics::{Block, Model, Real};
-use horde_rng::Key;
+use super::locomotion::{inside, interval};
+use crate::task::{check_finite, check_nonnegative};
+use horde_physics::{Block, Real};
 
 /// The Hopper-v5 task: its parameters are Gymnasium's keyword arguments
 /// (`xml_file` and `frame_skip` are fixed).
@@ -91,91 +87,25 @@ impl Hopper {
         }
         ok
     }
-}
 
-impl Task for Hopper {
-    const NAME: &'static str = "hopper";
-    const MJCF: &'static str = include_str!("../../../../assets/models/hopper.xml");
-    const MJCF_FILE: &'static str = "assets/models/hopper.xml";
-    const ACT_DIM: usize = 3;
-    const FRAME_SKIP: usize = 4;
-    const MAX_EPISODE_STEPS: u32 = 1000;
-    const REWARD_TERMS: &'static [&'static str] =
-        &["reward_forward", "reward_ctrl", "reward_survive"];
-    /// The root's x before the step.
-    const PRE_DIM: usize = 1;
-    /// Gymnasium's `reward_threshold`.
-    const SOLVE_RETURN: Option<f64> = Some(3800.0);
-
-    fn obs_dim(&self) -> usize {
-        12 - self.exclude_current_positions_from_observation as usize
-    }
-
-    fn from_params(params: &TaskParams) -> Result<Self, String> {
-        params_from_serde(Self::NAME, params, |t: &Self| {
-            check_finite("forward_reward_weight", t.forward_reward_weight)?;
-            check_finite("ctrl_cost_weight", t.ctrl_cost_weight)?;
-            check_finite("healthy_reward", t.healthy_reward)?;
-            super::locomotion::check_interval("healthy_state_range", t.healthy_state_range)?;
-            super::locomotion::check_interval("healthy_z_range", t.healthy_z_range)?;
-            super::locomotion::check_interval("healthy_angle_range", t.healthy_angle_range)?;
-            check_nonnegative("reset_noise_scale", t.reset_noise_scale)
-        })
-    }
-
-    fn params(&self) -> TaskParams {
-        params_to_serde(self)
-    }
-
-    fn check_model(&self, m: &Model) -> Result<(), String> {
-        super::check_sizes(Self::NAME, m, 6, 6, 3)?;
-        super::locomotion::check_timestep(Self::NAME, m, TIMESTEP)?;
-        (0..3).try_for_each(|j| super::check_ctrlrange(m, j, -ACTION_BOUND, ACTION_BOUND))
-    }
-
-    /// `kq, kv = split(key)`; `qpos[j] = qpos0[j] + U(-s, s)` from `kq`,
-    /// `qvel[j] = U(-s, s)` from `kv` (f64, counter `j`).
-    fn reset(&self, m: &Model, key: Key, qpos: &mut [f64], qvel: &mut [f64]) {
-        let (kq, kv) = key.split();
-        let s = self.reset_noise_scale;
-        super::qpos0_plus_uniform(m, kq, s, qpos);
-        super::uniform_noise(kv, s, qvel);
-    }
-
-    #[inline(always)]
-    fn apply_action<R: Real>(&self, action: &[R], ctrl: &mut [R]) {
-        super::clip_actions(action, ctrl, ACTION_BOUND);
-    }
-
-    #[inline(always)]
-    fn keep<R: Real>(&self, b: &Block<R>, pre: &mut [R]) {
-        keep_x(b, pre);
-    }
-
-    #[inline(always)]
-    fn observe<R: Real>(&self, b: &Block<R>, obs: &mut [R]) {
-        let skip = self.exclude_current_positions_from_observation as usize;
-        observe_state(b, skip, Some(10.0), obs);
-    }
-
-    #[inline(always)]
-    fn terminated<R: Real>(&self, _pre: &[R], b: &Block<R>, _obs: &[R]) -> R {
-        if self.terminate_when_unhealthy {
-            one_where::<R>(!self.healthy(b))
-        } else {
-            R::splat(0.0)
-        }
-    }
-
-    #[inline(always)]
-    fn reward<R: Real>(&self, pre: &[R], b: &Block<R>, action: &[R], _: R, terms: &mut [R]) -> R {
-        let dt = TIMESTEP * Self::FRAME_SKIP as f64;
-        let forward = R::splat(self.forward_reward_weight) * x_velocity(pre, b, dt);
-        let ctrl = ctrl_cost(action, ACTION_BOUND, self.ctrl_cost_weight);
-        let survive = R::splat(self.healthy_reward) * one_where::<R>(self.healthy(b));
-        terms[0] = forward;
-        terms[1] = -ctrl;
-        terms[2] = survive;
-        forward + survive - ctrl
+    /// The checks of `from_params`: finite weights, `low < high`
+    /// intervals, a non-negative noise scale.
+    fn check_params(&self) -> Result<(), String> {
+        check_finite("forward_reward_weight", self.forward_reward_weight)?;
+        check_finite("ctrl_cost_weight", self.ctrl_cost_weight)?;
+        check_finite("healthy_reward", self.healthy_reward)?;
+        super::locomotion::check_interval("healthy_state_range", self.healthy_state_range)?;
+        super::locomotion::check_interval("healthy_z_range", self.healthy_z_range)?;
+        super::locomotion::check_interval("healthy_angle_range", self.healthy_angle_range)?;
+        check_nonnegative("reset_noise_scale", self.reset_noise_scale)
     }
 }
+
+super::locomotion::planar_walker_task!(
+    Hopper,
+    name: "hopper",
+    file: "assets/models/hopper.xml",
+    nq: 6,
+    nu: 3,
+    solve: Some(3800.0)
+);

@@ -160,6 +160,119 @@ pub(crate) mod interval {
     }
 }
 
+/// The [`crate::Task`] impl that Gymnasium's planar walkers (Hopper-v5,
+/// Walker2d-v5) share: 4 physics steps per control step, 1000-step
+/// episodes, `qpos = qpos0 + U(-s, s)` and `qvel = U(-s, s)` at reset, the
+/// action clipped to `[-ACTION_BOUND, ACTION_BOUND]`, the obs `qpos[1..]`
+/// (or `qpos`) then `clip(qvel, -10, 10)`, termination where unhealthy
+/// (when `terminate_when_unhealthy`), and the reward `reward_forward +
+/// reward_survive - ctrl cost`. The task's module supplies `ACTION_BOUND`
+/// and `TIMESTEP`; its struct the parameters of those names,
+/// `healthy(&self, b)` (Gymnasium's `is_healthy`, per lane) and
+/// `check_params(&self)` (the checks of `from_params`); the call names the
+/// task, its model file, `nq` (= `nv`), `nu` and its solve return.
+macro_rules! planar_walker_task {
+    ($t:ty, name: $name:literal, file: $file:literal, nq: $nq:literal, nu: $nu:literal, solve: $solve:expr) => {
+        impl $crate::task::Task for $t {
+            const NAME: &'static str = $name;
+            const MJCF: &'static str = include_str!(concat!("../../../../", $file));
+            const MJCF_FILE: &'static str = $file;
+            const ACT_DIM: usize = $nu;
+            const FRAME_SKIP: usize = 4;
+            const MAX_EPISODE_STEPS: u32 = 1000;
+            const REWARD_TERMS: &'static [&'static str] =
+                &["reward_forward", "reward_ctrl", "reward_survive"];
+            /// The root's x, kept for the next step.
+            const PRE_DIM: usize = 1;
+            const SOLVE_RETURN: Option<f64> = $solve;
+
+            fn obs_dim(&self) -> usize {
+                2 * $nq - self.exclude_current_positions_from_observation as usize
+            }
+
+            fn from_params(params: &$crate::task::TaskParams) -> Result<Self, String> {
+                $crate::task::params_from_serde(Self::NAME, params, |t: &Self| t.check_params())
+            }
+
+            fn params(&self) -> $crate::task::TaskParams {
+                $crate::task::params_to_serde(self)
+            }
+
+            fn check_model(&self, m: &horde_physics::Model) -> Result<(), String> {
+                super::check_sizes(Self::NAME, m, $nq, $nq, $nu)?;
+                super::locomotion::check_timestep(Self::NAME, m, TIMESTEP)?;
+                (0..$nu).try_for_each(|j| super::check_ctrlrange(m, j, -ACTION_BOUND, ACTION_BOUND))
+            }
+
+            /// `kq, kv = split(key)`; `qpos[j] = qpos0[j] + U(-s, s)` from `kq`,
+            /// `qvel[j] = U(-s, s)` from `kv` (f64, counter `j`).
+            fn reset(
+                &self,
+                m: &horde_physics::Model,
+                key: horde_rng::Key,
+                qpos: &mut [f64],
+                qvel: &mut [f64],
+            ) {
+                let (kq, kv) = key.split();
+                let s = self.reset_noise_scale;
+                super::qpos0_plus_uniform(m, kq, s, qpos);
+                super::uniform_noise(kv, s, qvel);
+            }
+
+            #[inline(always)]
+            fn apply_action<R: horde_physics::Real>(&self, action: &[R], ctrl: &mut [R]) {
+                super::clip_actions(action, ctrl, ACTION_BOUND);
+            }
+
+            #[inline(always)]
+            fn keep<R: horde_physics::Real>(&self, b: &horde_physics::Block<R>, pre: &mut [R]) {
+                super::locomotion::keep_x(b, pre);
+            }
+
+            #[inline(always)]
+            fn observe<R: horde_physics::Real>(&self, b: &horde_physics::Block<R>, obs: &mut [R]) {
+                let skip = self.exclude_current_positions_from_observation as usize;
+                super::locomotion::observe_state(b, skip, Some(10.0), obs);
+            }
+
+            #[inline(always)]
+            fn terminated<R: horde_physics::Real>(
+                &self,
+                _pre: &[R],
+                b: &horde_physics::Block<R>,
+                _obs: &[R],
+            ) -> R {
+                if self.terminate_when_unhealthy {
+                    super::locomotion::one_where::<R>(!self.healthy(b))
+                } else {
+                    R::splat(0.0)
+                }
+            }
+
+            #[inline(always)]
+            fn reward<R: horde_physics::Real>(
+                &self,
+                pre: &[R],
+                b: &horde_physics::Block<R>,
+                action: &[R],
+                _: R,
+                terms: &mut [R],
+            ) -> R {
+                use super::locomotion::{ctrl_cost, one_where, x_velocity};
+                let dt = TIMESTEP * Self::FRAME_SKIP as f64;
+                let forward = R::splat(self.forward_reward_weight) * x_velocity(pre, b, dt);
+                let ctrl = ctrl_cost(action, ACTION_BOUND, self.ctrl_cost_weight);
+                let survive = R::splat(self.healthy_reward) * one_where::<R>(self.healthy(b));
+                terms[0] = forward;
+                terms[1] = -ctrl;
+                terms[2] = survive;
+                forward + survive - ctrl
+            }
+        }
+    };
+}
+pub(crate) use planar_walker_task;
+
 #[cfg(test)]
 mod tests {
     use super::*;
