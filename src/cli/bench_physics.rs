@@ -89,6 +89,15 @@ pub struct SolverStats {
     pub iterations_max: u32,
     /// mean constraint rows present per world (at the state before a step)
     pub rows_mean: f64,
+    /// mean rows present in at least one lane of a block: the rows a SIMD
+    /// block works on (a row absent from every lane is skipped)
+    pub block_rows_mean: f64,
+    /// mean of a block's most iterations of one lane per step: what the
+    /// lockstep block pays (compare `iterations_mean`)
+    pub block_iterations_mean: f64,
+    /// possible constraint rows of the model (joint rows and every contact
+    /// slot's rows)
+    pub rows_possible: usize,
 }
 
 /// The whole benchmark.
@@ -238,6 +247,9 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         AtomicU64::new(0),
         AtomicU64::new(0),
     );
+    let (block_rows_sum, block_it_sum, block_samples) =
+        (AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0));
+    let rows_possible = AtomicU64::new(0);
     let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
         if s > 0 {
             let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
@@ -258,6 +270,16 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
                 .iter()
                 .map(|&p| (p.bits() & live).count_ones() as u64)
                 .sum();
+            let block_rows = b
+                .efc
+                .present
+                .iter()
+                .filter(|&&p| p.bits() & live != 0)
+                .count() as u64;
+            rows_possible.store(b.efc.present.len() as u64, Ordering::Relaxed);
+            block_rows_sum.fetch_add(block_rows, Ordering::Relaxed);
+            block_it_sum.fetch_add(mx as u64, Ordering::Relaxed);
+            block_samples.fetch_add(1, Ordering::Relaxed);
             it_sum.fetch_add(sum, Ordering::Relaxed);
             it_max.fetch_max(mx, Ordering::Relaxed);
             rows_sum.fetch_add(rows, Ordering::Relaxed);
@@ -269,10 +291,14 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         step_batch_with(m, &mut d, args.warmup, &ctrl_stats);
     }
     let ns = samples.load(Ordering::Relaxed).max(1) as f64;
+    let nb = block_samples.load(Ordering::Relaxed).max(1) as f64;
     let solver = SolverStats {
         iterations_mean: it_sum.load(Ordering::Relaxed) as f64 / ns,
         iterations_max: it_max.load(Ordering::Relaxed),
         rows_mean: rows_sum.load(Ordering::Relaxed) as f64 / ns,
+        block_rows_mean: block_rows_sum.load(Ordering::Relaxed) as f64 / nb,
+        block_iterations_mean: block_it_sum.load(Ordering::Relaxed) as f64 / nb,
+        rows_possible: rows_possible.load(Ordering::Relaxed) as usize,
     };
     let c0 = process_cpu_seconds();
     let t0 = Instant::now();
@@ -372,7 +398,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             flops
         );
         outln!(
-            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14} {:>9} {:>14} {:>9}",
+            "{:>9} {:>7} {:>10} {:>14} {:>9} {:>8} {:>14} {:>9} {:>14} {:>9} {:>11} {:>11}",
             "num_envs",
             "steps",
             "seconds",
@@ -382,7 +408,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "steps/cpu-s",
             "diverged",
             "solver it/max",
-            "rows"
+            "rows",
+            "block it",
+            "block rows"
         );
         for r in &report.rows {
             let per_cpu = r
@@ -393,7 +421,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 r.solver.iterations_mean, r.solver.iterations_max
             );
             outln!(
-                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14} {:>9} {:>14} {:>9.2}",
+                "{:>9} {:>7} {:>10.4} {:>14.0} {:>9.2} {:>8.2} {:>14} {:>9} {:>14} {:>9.2} {:>11.2} {:>11}",
                 r.num_envs,
                 r.steps,
                 r.seconds,
@@ -403,7 +431,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 per_cpu,
                 r.diverged,
                 it,
-                r.solver.rows_mean
+                r.solver.rows_mean,
+                r.solver.block_iterations_mean,
+                format!("{:.1}/{}", r.solver.block_rows_mean, r.solver.rows_possible)
             );
         }
     }

@@ -12,8 +12,13 @@
 //! in every lane (finite for every finite quaternion, the identity
 //! included) and kept per lane in [`Efc::jac3`]. An absent row has
 //! `D = 0` and zero force, and the solver skips it, so a world's numbers
-//! never depend on its neighbours. Read in order, a world's present rows
-//! are exactly MuJoCo's `efc_*` arrays of that world.
+//! never depend on its neighbours. In a lane where a row is absent, its
+//! `pos`, `imp`, `R`, `D`, `efc_vel`, `aref` and force are zero (and a
+//! contact row's Jacobian). A row absent from every lane of a block (most
+//! contact rows, most of the time) is therefore skipped outright by the
+//! contact Jacobians, `reference_constraint` and the solver: skipping
+//! changes no lane's bits. Read in order, a world's present rows are exactly
+//! MuJoCo's `efc_*` arrays of that world.
 
 use crate::consts::{Consts, RowC, RowKind, MINVAL};
 use crate::data::Block;
@@ -187,9 +192,9 @@ pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         let rr = R::blend(minval.ge_mask(rr), minval, rr);
         e.present[r] = present;
         e.any |= present;
-        e.pos[r] = pos;
-        e.imp[r] = imp;
-        e.R[r] = rr;
+        e.pos[r] = R::blend(present, pos, z);
+        e.imp[r] = R::blend(present, imp, z);
+        e.R[r] = R::blend(present, rr, z);
         e.D[r] = R::blend(present, one / rr, z);
     }
     make_contact_rows(c, b);
@@ -214,6 +219,21 @@ fn make_contact_rows<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for (s, cc) in c.contacts.iter().enumerate() {
         let dist = b.contact.dist[s];
         let on = b.contact.present[s] & dist.lt_mask(cc.includemargin);
+        if on.none() {
+            // no lane has this contact's rows: all their values are zero,
+            // as they are in the absent lanes of a present row
+            let e = &mut b.efc;
+            for r in cc.row0..cc.row0 + cc.nrow {
+                let row = &c.rows[r];
+                e.jc[row.jadr..row.jadr + row.chain.len()].fill(z);
+                e.present[r] = R::Mask::NONE;
+                e.pos[r] = z;
+                e.imp[r] = z;
+                e.R[r] = z;
+                e.D[r] = z;
+            }
+            continue;
+        }
         let fr = b.contact.frame[s];
         let off = crate::spatial::sub3(b.contact.pos[s], b.subtree_com[c.body[cc.body].root]);
         let e = &mut b.efc;
@@ -260,9 +280,14 @@ fn make_contact_rows<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         };
         let d = R::blend(on, one / rr, z);
         e.any |= on;
+        let (pos, imp, rr) = (
+            R::blend(on, dist, z),
+            R::blend(on, imp, z),
+            R::blend(on, rr, z),
+        );
         for r in cc.row0..cc.row0 + cc.nrow {
             e.present[r] = on;
-            e.pos[r] = dist;
+            e.pos[r] = pos;
             e.imp[r] = imp;
             e.R[r] = rr;
             e.D[r] = d;
@@ -273,14 +298,22 @@ fn make_contact_rows<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 /// (qvel, efc pos, imp) => (efc vel, aref)
 ///
 /// mj_referenceConstraint: `efc_vel = J qvel`, `aref = -B vel - K imp
-/// (pos - margin)`.
+/// (pos - margin)`; both zero where the row is absent.
 #[inline(always)]
 pub fn reference_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
     let e = &mut b.efc;
     for (r, row) in c.rows.iter().enumerate() {
+        let on = e.present[r];
+        if on.none() {
+            e.vel[r] = z;
+            e.aref[r] = z;
+            continue;
+        }
         let vel = j_dot(row, e, r, &b.qvel);
-        e.vel[r] = vel;
-        e.aref[r] = -row.b * vel - row.k * e.imp[r] * (e.pos[r] - row.margin);
+        let aref = -row.b * vel - row.k * e.imp[r] * (e.pos[r] - row.margin);
+        e.vel[r] = R::blend(on, vel, z);
+        e.aref[r] = R::blend(on, aref, z);
     }
 }
 

@@ -258,10 +258,13 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
     let z = R::default();
     let quad = R::splat(state::QUADRATIC);
     let sv = &mut b.solver;
+    // `+ 0` turns a -0 of qM into +0: no entry of H is then -0, so adding
+    // a row's `J' 0 J` (a lane where the row is not quadratic) is an exact
+    // no-op, and skipping a row quadratic in no lane changes no lane's bits
     for i in isl.d0..isl.d1 {
         let adr = c.m_adr[i];
         for k in 0..c.m_num[i] {
-            sv.H[adr + k] = b.qM[adr + k];
+            sv.H[adr + k] = b.qM[adr + k] + z;
         }
     }
     for &r in isl.rows {
@@ -269,8 +272,11 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
         if pm.none() {
             continue;
         }
-        let row = &c.rows[r];
         let on = pm & b.efc.state[r].eq_mask(quad);
+        if on.none() {
+            continue;
+        }
+        let row = &c.rows[r];
         let d = R::blend(on, b.efc.D[r], z);
         j_hess(c, row, &b.efc, r, d, &mut sv.H);
     }
@@ -437,6 +443,9 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
         let sv = &mut b.solver;
         mul_m_range(c, &b.qM, &sv.search, &mut sv.Mv, dd0, dd1);
         for &r in isl.rows {
+            if b.efc.present[r].none() {
+                continue;
+            }
             let row = &c.rows[r];
             sv.Jv[r] = j_dot(row, &b.efc, r, &sv.search);
         }
@@ -460,6 +469,9 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
     {
         let sv = &mut b.solver;
         for &r in isl.rows {
+            if b.efc.present[r].none() {
+                continue;
+            }
             let d = b.efc.D[r];
             let (jaref, jv) = (sv.Jaref[r], sv.Jv[r]);
             let dj0 = d * jaref;
@@ -623,6 +635,9 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
         let sv = &mut b.solver;
         mul_m_range(c, &b.qM, &b.qacc, &mut sv.Ma, d0, d1);
         for &r in isl.rows {
+            if b.efc.present[r].none() {
+                continue;
+            }
             let row = &c.rows[r];
             sv.Jaref[r] = j_dot(row, &b.efc, r, &b.qacc) - b.efc.aref[r];
         }
@@ -667,6 +682,9 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
                 sv.Ma[i] = R::blend(mv, sv.Ma[i] + alpha * sv.Mv[i], sv.Ma[i]);
             }
             for &r in isl.rows {
+                if b.efc.present[r].none() {
+                    continue;
+                }
                 sv.Jaref[r] = R::blend(mv, sv.Jaref[r] + alpha * sv.Jv[r], sv.Jaref[r]);
             }
         }
