@@ -537,34 +537,26 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
     );
     let train_s = rollout_s + update_s;
     let steps_this_run = (timings.len() * cfg.batch_size()) as f64;
-    let metrics = horde_ppo::RunMetrics {
-        horde_version: env!("CARGO_PKG_VERSION").to_string(),
-        config: cfg.clone(),
-        num_iterations: total,
-        batch_size: cfg.batch_size(),
-        minibatch_size: cfg.minibatch_size(),
-        gradient_updates: total * cfg.update_epochs * cfg.num_minibatches,
-        env_steps: trainer.env_steps,
-        iterations: trainer.records.clone(),
-        eval_return: eval.mean_return,
-        eval_returns: eval.returns.clone(),
-        final_params_sha256: trainer.net.params_sha256(),
-        timing: horde_ppo::Timing {
-            wall_s,
-            env_steps_per_sec: if train_s > 0.0 {
-                steps_this_run / train_s
-            } else {
-                0.0
-            },
-            train_s,
-            rollout_s,
-            update_s,
-            eval_s,
-            threads,
-            iterations: timings,
+    let timing = horde_ppo::Timing {
+        wall_s,
+        env_steps_per_sec: if train_s > 0.0 {
+            steps_this_run / train_s
+        } else {
+            0.0
         },
-        interrupted_after: interrupted.then_some(trainer.iteration),
+        train_s,
+        rollout_s,
+        update_s,
+        eval_s,
+        threads,
+        iterations: timings,
     };
+    let metrics = horde_ppo::RunMetrics::new(
+        &trainer,
+        &eval,
+        timing,
+        interrupted.then_some(trainer.iteration),
+    );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&metrics)?;
         super::write_output(path, text.as_bytes())?;

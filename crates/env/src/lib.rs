@@ -117,6 +117,9 @@ pub enum EnvError {
         /// what is wrong
         msg: String,
     },
+    /// A world state that does not fit (env index, slice lengths).
+    #[error("{0}")]
+    BadState(String),
     /// A snapshot does not fit this env.
     #[error("cannot restore env snapshot: {0}")]
     Snapshot(String),
@@ -193,6 +196,12 @@ pub trait BatchEnv: Send {
     fn reset(&mut self, key: Key);
     /// Current observations `[num_envs * obs_dim]`.
     fn obs(&self) -> &[f32];
+    /// Views of what the last step wrote (after a [`BatchEnv::reset`]: the
+    /// reset's observations, zero rewards, no episode ended): the same
+    /// buffers every call returns, at the same addresses for the env's
+    /// whole life (the buffers are allocated once, when the env is built),
+    /// so bindings can hand them out as zero-copy arrays.
+    fn last_step(&self) -> StepView<'_>;
     /// Steps all envs with `actions` `[num_envs * act_dim]` (clipped by the
     /// task), autoresets the ended envs and returns views of the results;
     /// an error (and no state change) if `actions` has the wrong length.
@@ -222,6 +231,17 @@ pub trait BatchEnv: Send {
     fn qpos_f32(&self, out: &mut Vec<f32>);
     /// Number of generalized coordinates per env.
     fn nq(&self) -> usize;
+    /// Number of degrees of freedom per env.
+    fn nv(&self) -> usize;
+    /// `qpos` `[nq]` and `qvel` `[nv]` of env `env`, as `f64` (an error for
+    /// an env out of range).
+    fn world_state(&self, env: usize) -> Result<(Vec<f64>, Vec<f64>), EnvError>;
+    /// Sets env `env`'s world to (`qpos`, `qvel`), rounded to the physics
+    /// precision, with a zero solver warm start, without touching its
+    /// episode; its observation (`obs()`) is recomputed. An error naming
+    /// the problem for an env out of range or slices that are not `nq` /
+    /// `nv` long (nothing changes then).
+    fn set_world_state(&mut self, env: usize, qpos: &[f64], qvel: &[f64]) -> Result<(), EnvError>;
     /// Number of worlds that diverged (NaN/inf) and were reset since the last
     /// [`BatchEnv::reset`].
     fn diverged_count(&self) -> u64;

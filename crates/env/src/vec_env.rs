@@ -306,8 +306,13 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             });
         }
         self.for_chunks(actions, reset_key, |chunk| simd::dispatch(StepChunk(chunk)));
+        Ok(self.view())
+    }
+
+    /// Views of the step buffers (see [`BatchEnv::last_step`]).
+    fn view(&self) -> StepView<'_> {
         let (n, od) = (self.num_envs, self.task.obs_dim());
-        Ok(StepView {
+        StepView {
             obs: &self.obs[..n * od],
             reward: &self.reward[..n],
             reward_terms: &self.reward_terms[..n * T::REWARD_TERMS.len()],
@@ -316,7 +321,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             final_obs: &self.final_obs[..n * od],
             episode_return: &self.ep_return[..n],
             episode_length: &self.ep_length[..n],
-        })
+        }
     }
 
     /// Runs `f` on every chunk, in parallel in the caller's rayon pool (a
@@ -707,6 +712,10 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
         &self.obs[..self.num_envs * self.task.obs_dim()]
     }
 
+    fn last_step(&self) -> StepView<'_> {
+        self.view()
+    }
+
     fn try_step(&mut self, actions: &[f32]) -> Result<StepView<'_>, EnvError> {
         self.step_chunks(actions, None)
     }
@@ -731,6 +740,40 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
 
     fn nq(&self) -> usize {
         self.model.nq
+    }
+
+    fn nv(&self) -> usize {
+        self.model.nv
+    }
+
+    fn world_state(&self, env: usize) -> Result<(Vec<f64>, Vec<f64>), EnvError> {
+        if env >= self.num_envs {
+            return Err(EnvError::BadState(format!(
+                "env {env} out of range (num_envs = {})",
+                self.num_envs
+            )));
+        }
+        Ok(self.state(env))
+    }
+
+    fn set_world_state(&mut self, env: usize, qpos: &[f64], qvel: &[f64]) -> Result<(), EnvError> {
+        let (nq, nv) = (self.model.nq, self.model.nv);
+        if env >= self.num_envs {
+            return Err(EnvError::BadState(format!(
+                "env {env} out of range (num_envs = {})",
+                self.num_envs
+            )));
+        }
+        if qpos.len() != nq || qvel.len() != nv {
+            return Err(EnvError::BadState(format!(
+                "a state of task {} has {nq} qpos and {nv} qvel values, got {} and {}",
+                T::NAME,
+                qpos.len(),
+                qvel.len()
+            )));
+        }
+        self.set_state(env, qpos, qvel);
+        Ok(())
     }
 
     fn diverged_count(&self) -> u64 {

@@ -18,8 +18,10 @@ pub mod memory;
 pub mod metrics;
 pub mod net;
 pub mod normalize;
+pub mod policy;
 pub mod train;
 
 pub use config::{ConfigError, PpoConfig, PrecisionName};
 pub use metrics::{IterationRecord, IterationTiming, RunMetrics, Timing};
+pub use policy::Policy;
 pub use train::{train, EvalResult, IterTiming, TrainError, Trainer};

@@ -115,6 +115,36 @@ pub struct RunMetrics {
     pub interrupted_after: Option<usize>,
 }
 
+impl RunMetrics {
+    /// The metrics of `trainer`'s run as it stands, with the final
+    /// evaluation `eval` and the clock's figures `timing` (`horde train
+    /// --json` and the Python package's `horde.train` both write these).
+    pub fn new(
+        trainer: &crate::Trainer,
+        eval: &crate::EvalResult,
+        timing: Timing,
+        interrupted_after: Option<usize>,
+    ) -> RunMetrics {
+        let cfg = trainer.config();
+        let total = cfg.num_iterations();
+        RunMetrics {
+            horde_version: env!("CARGO_PKG_VERSION").to_string(),
+            config: cfg.clone(),
+            num_iterations: total,
+            batch_size: cfg.batch_size(),
+            minibatch_size: cfg.minibatch_size(),
+            gradient_updates: total * cfg.update_epochs * cfg.num_minibatches,
+            env_steps: trainer.env_steps,
+            iterations: trainer.records.clone(),
+            eval_return: eval.mean_return,
+            eval_returns: eval.returns.clone(),
+            final_params_sha256: trainer.net.params_sha256(),
+            timing,
+            interrupted_after,
+        }
+    }
+}
+
 static TMP_COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// The temp-file prefix of [`write_atomic`] for a target named `name`.

@@ -118,7 +118,7 @@ impl CriticRows {
 /// `mlp`'s outputs `[rows * n_out]` for `obs` `[rows * n_in]`, in fixed
 /// chunks of [`INFER_CHUNK`] rows over the rayon pool (one workspace each),
 /// so the bits do not depend on the thread count.
-fn forward_chunks(
+pub(crate) fn forward_chunks(
     mlp: &Mlp,
     ws: &mut [Workspace],
     obs: &[f32],
