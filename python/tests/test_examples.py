@@ -19,5 +19,10 @@ def test_ppo_cartpole_example_runs(root):
 
 def test_compare_gymnasium_example_runs(root):
     pytest.importorskip("mujoco", reason="the comparison needs gymnasium[mujoco]")
-    out = run(root, "compare_gymnasium.py", "--steps", "20", "--tasks", "inverted_pendulum,hopper")
-    assert "hopper" in out
+    out = run(root, "compare_gymnasium.py", "--steps", "50", "--tasks", "inverted_pendulum,hopper,walker2d")
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] in (["inverted_pendulum"], ["hopper"], ["walker2d"])]
+    assert len(rows) == 3, out
+    for task, steps, obs_err, rew_err, agree, *_ in rows:
+        # float32 observations and rewards: round-off of about 1e-7
+        assert float(obs_err) < 1e-6 and float(rew_err) < 1e-6, out
+        assert agree == f"{steps}/{steps}", out
