@@ -71,6 +71,20 @@ enum BenchCommand {
 fn main() -> ExitCode {
     LazyLock::force(&cli::START);
     let cli = Cli::parse();
+    // The commands that split their work over the ranks of an MPI job join
+    // them; the others refuse to run as one of several ranks.
+    let joined = match &cli.command {
+        Command::Train(_) | Command::Seeds(_) => cli::ranks::init(),
+        Command::Sweep(_) => cli::ranks::refuse_unsplit("sweep"),
+        Command::Tradeoff(_) => cli::ranks::refuse_unsplit("tradeoff"),
+        Command::Wallclock(_) => cli::ranks::refuse_unsplit("wallclock"),
+        Command::Bench(_) => cli::ranks::refuse_unsplit("bench"),
+        _ => Ok(()),
+    };
+    if let Err(e) = joined {
+        cli::err_line(format_args!("error: {e:#}"));
+        return ExitCode::FAILURE;
+    }
     let result = match cli.command {
         Command::Model(ModelCommand::Info(a)) => cli::model::run_info(a),
         Command::Conformance(a) => cli::conformance::run(a),
@@ -86,6 +100,11 @@ fn main() -> ExitCode {
         Command::Wallclock(a) => cli::wallclock::run(a),
         Command::Replay(a) => cli::replay::run(a),
     };
+    if let Err(e) = &result {
+        // With several ranks: names this rank and ends them all.
+        cli::ranks::fail(&format!("error: {e:#}"));
+    }
+    cli::ranks::finish();
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => match e.downcast_ref::<cli::Interrupted>() {

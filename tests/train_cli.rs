@@ -292,3 +292,27 @@ fn every_preset_in_configs_trains() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// Started by an MPI launcher (as `mpirun -np 2` would), a build without
+/// the `mpi` feature says how to get one instead of running alone twice, and
+/// the commands that do not split over ranks refuse in any build.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn under_an_mpi_launcher_horde_without_mpi_says_how_to_build_it() {
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_horde"))
+            .env("OMPI_COMM_WORLD_SIZE", "2")
+            .env("OMPI_COMM_WORLD_RANK", "0")
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let out = run(SMALL);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("--features mpi"), "{err}");
+    let out = run(&["sweep", "--num-envs", "16"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("does not split its work over ranks"), "{err}");
+}

@@ -348,6 +348,7 @@ impl VecEnv {
         let cfg = EnvConfig {
             num_envs,
             precision,
+            first_env: 0,
         };
         let task = task.to_string();
         let env = py
@@ -904,21 +905,13 @@ fn train(
         .map_err(train_err)?;
     let total = trainer.config().num_iterations();
     let batch = trainer.config().batch_size();
-    let (mut rollout_s, mut update_s) = (0.0, 0.0);
     let mut timings = Vec::new();
     let mut stopped = false;
     while !trainer.finished() {
         let (rec, t) = py
             .detach(|| in_pool(&pool, || trainer.iterate(&mut |_, _| {})))
             .map_err(train_err)?;
-        rollout_s += t.rollout_s;
-        update_s += t.update_s;
-        timings.push(horde_ppo::IterationTiming {
-            iteration: rec.iteration,
-            sps: batch as f64 / (t.rollout_s + t.update_s),
-            rollout_s: t.rollout_s,
-            update_s: t.update_s,
-        });
+        timings.push(horde_ppo::IterationTiming::new(rec.iteration, batch, &t));
         py.check_signals()?;
         if let Some(cb) = callback {
             let rec = from_json(py, &serde_json::to_string(&rec).map_err(value_err)?)?;
@@ -937,21 +930,8 @@ fn train(
         .detach(|| in_pool(&pool, || trainer.evaluate(&mut |_, _| {})))
         .map_err(train_err)?;
     let eval_s = t_eval.elapsed().as_secs_f64();
-    let train_s = rollout_s + update_s;
-    let timing = horde_ppo::Timing {
-        wall_s: start.elapsed().as_secs_f64(),
-        env_steps_per_sec: if train_s > 0.0 {
-            (timings.len() * batch) as f64 / train_s
-        } else {
-            0.0
-        },
-        train_s,
-        rollout_s,
-        update_s,
-        eval_s,
-        threads,
-        iterations: timings,
-    };
+    let wall_s = start.elapsed().as_secs_f64();
+    let timing = horde_ppo::Timing::new(wall_s, eval_s, threads, 1, batch, timings);
     let stopped_after = (stopped && trainer.iteration < total).then_some(trainer.iteration);
     let metrics = horde_ppo::RunMetrics::new(&trainer, &eval, timing, stopped_after);
     serde_json::to_string(&metrics).map_err(value_err)

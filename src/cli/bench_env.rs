@@ -89,6 +89,7 @@ fn check_size(args: &Args, num_envs: usize) -> anyhow::Result<()> {
         &EnvConfig {
             num_envs: probe_n,
             precision: args.precision,
+            first_env: 0,
         },
     )
     .context("building the env")?;
@@ -125,6 +126,7 @@ pub fn measure(args: &Args, num_envs: usize) -> anyhow::Result<Row> {
     let cfg = EnvConfig {
         num_envs,
         precision: args.precision,
+        first_env: 0,
     };
     let mut env = horde_env::make(&args.task, &cfg).context("building the env")?;
     let root = Key::from_seed(args.seed);

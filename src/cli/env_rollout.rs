@@ -86,6 +86,7 @@ pub fn rollout(args: &Args) -> anyhow::Result<RolloutStats> {
     let cfg = EnvConfig {
         num_envs: args.num_envs,
         precision: args.precision,
+        first_env: 0,
     };
     let params = task_params(&args.task_param)?;
     let mut env =

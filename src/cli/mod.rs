@@ -37,6 +37,7 @@ pub mod conformance;
 pub mod env_rollout;
 pub mod eval;
 pub mod model;
+pub mod ranks;
 pub mod record;
 pub mod replay;
 pub mod seeds;

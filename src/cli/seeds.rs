@@ -66,31 +66,61 @@ pub fn run(args: Args) -> Result<()> {
         None => None,
     };
     let solve = horde_env::make(&base.task, &horde_env::EnvConfig::new(1))?.solve_threshold();
+    // Under mpirun each rank trains its own seeds (the k-th seed on rank
+    // k % ranks), each run on one process as `horde train --seed S` would;
+    // rank 0 gathers the rows and writes the report.
+    let comm = super::ranks::world();
+    let (rank, ranks) = (comm.rank(), comm.size());
+    let mut run = serde_json::to_value(&base)?;
+    run["seeds"] = serde_json::json!(seeds);
+    super::ranks::check_same_run(&*comm, &run.to_string())?;
     let pool = super::thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
     let start = std::time::Instant::now();
-    let rows = pool.install(|| {
+    let mine = pool.install(|| {
         let mut out = Vec::with_capacity(seeds.len());
-        for (k, &seed) in seeds.iter().enumerate() {
+        for (k, &seed) in seeds.iter().enumerate().filter(|(k, _)| k % ranks == rank) {
             let r = experiments::train_seed(&base, seed)?;
             if !args.quiet {
+                let on = if ranks > 1 {
+                    format!(" on rank {rank}")
+                } else {
+                    String::new()
+                };
                 errln!(
-                    "seed {seed:>6} ({:>3}/{}): eval return {:6.1}  {:.2} s",
+                    "seed {seed:>6} ({:>3}/{}){on}: eval return {:6.1}  {:.2} s",
                     k + 1,
                     seeds.len(),
                     r.eval_return,
                     r.timing.wall_s
                 );
             }
-            out.push(r);
+            out.push((k, r));
         }
         anyhow::Ok(out)
     })?;
+    let rows = if ranks == 1 {
+        mine.into_iter().map(|(_, r)| r).collect()
+    } else {
+        let all = horde_ppo::dist::gather_all(&*comm, serde_json::to_string(&mine)?.as_bytes())?;
+        if rank != 0 {
+            return Ok(());
+        }
+        let mut rows = Vec::with_capacity(seeds.len());
+        for part in all {
+            rows.extend(serde_json::from_slice::<
+                Vec<(usize, horde_lab::seed_band::SeedRow)>,
+            >(&part)?);
+        }
+        rows.sort_by_key(|(k, _)| *k);
+        rows.into_iter().map(|(_, r)| r).collect()
+    };
     let device = experiments::local_device();
     let meta = serde_json::json!({
         "horde_version": env!("CARGO_PKG_VERSION"),
         "device": device,
         "threads": threads,
+        "ranks": ranks,
         "measured_at": horde_lab::wallclock::utc_now_rfc3339(),
         "wall_s": start.elapsed().as_secs_f64(),
         "what": "one training run per seed with the same config; eval return = mean return \

@@ -388,12 +388,19 @@ fn install_interrupt_flag() -> Arc<AtomicBool> {
 }
 
 fn run_in_pool(args: Args, threads: usize) -> Result<()> {
+    // Under mpirun, every rank runs this with the same flags; rank 0 prints
+    // and writes the files (see `ranks`).
+    let comm = super::ranks::world();
+    let lead = comm.rank() == 0;
+    let quiet = args.quiet || !lead;
+    let cfg = match &args.resume {
+        Some(path) => resume_config(&args.hyper, path)?,
+        None => args.hyper.resolve()?,
+    };
+    super::ranks::check_same_run(&*comm, &serde_json::to_string(&cfg)?)?;
     let mut trainer = match &args.resume {
-        Some(path) => {
-            let cfg = resume_config(&args.hyper, path)?;
-            checkpoint::load(path, Some(cfg))?
-        }
-        None => Trainer::new(args.hyper.resolve()?)?,
+        Some(path) => checkpoint::load_with_comm(path, Some(cfg), Arc::clone(&comm))?,
+        None => Trainer::with_comm(cfg, Arc::clone(&comm))?,
     };
     let cfg = trainer.config().clone();
     let total = cfg.num_iterations();
@@ -402,7 +409,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
     // when more than 5 % of it is left unused (as `horde tradeoff` does).
     let run_steps = total * cfg.batch_size();
     let short = (run_steps as f64) < 0.95 * cfg.total_steps as f64;
-    if !args.quiet && cfg.total_steps != run_steps && (args.hyper.has("total_steps") || short) {
+    if !quiet && cfg.total_steps != run_steps && (args.hyper.has("total_steps") || short) {
         errln!(
             "note: total_steps {} is not a whole number of iterations of num_envs x num_steps = \
              {} env steps: training runs {total} iteration{} = {} env steps",
@@ -413,11 +420,12 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         );
     }
     let interrupted = install_interrupt_flag();
+    // Every rank records (gathering the envs' poses is collective); rank 0 writes.
     let mut recorder = args
         .record
         .as_ref()
         .map(|_| super::record::TrainRecorder::new(&trainer));
-    let bar = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
+    let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("{bar:30.cyan/blue} iter {pos:>3}/{len} {msg}")
@@ -427,12 +435,17 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         b
     });
     let mut timings = Vec::new();
-    let (mut rollout_s, mut update_s) = (0.0, 0.0);
     let mut first = true;
-    while trainer.iteration < last && !interrupted.load(Ordering::Relaxed) {
+    let mut signalled = false;
+    while trainer.iteration < last {
+        // A signal on any rank stops every rank after the same iteration.
+        if horde_ppo::dist::any(&*comm, interrupted.load(Ordering::Relaxed))? {
+            signalled = true;
+            break;
+        }
         let it = trainer.iteration + 1;
         let record_this = recorder.as_ref().is_some_and(|r| r.wants(it));
-        let mut watch = (first && !args.quiet).then(|| SlowWatch::new(cfg.num_steps));
+        let mut watch = (first && !quiet).then(|| SlowWatch::new(cfg.num_steps));
         first = false;
         let mut watch_frame = |n: usize| {
             if let Some(w) = &mut watch {
@@ -454,16 +467,9 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         if let Some(r) = &mut recorder {
             r.iteration(&rec, &t);
         }
-        rollout_s += t.rollout_s;
-        update_s += t.update_s;
-        let secs = t.rollout_s + t.update_s;
-        let sps = cfg.batch_size() as f64 / secs;
-        timings.push(horde_ppo::IterationTiming {
-            iteration: rec.iteration,
-            sps,
-            rollout_s: t.rollout_s,
-            update_s: t.update_s,
-        });
+        let timing = horde_ppo::IterationTiming::new(rec.iteration, cfg.batch_size(), &t);
+        let sps = timing.sps;
+        timings.push(timing);
         // region: progress-line
         let ret = rec
             .episode_return
@@ -477,15 +483,15 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         if let Some(b) = &bar {
             b.set_position(rec.iteration as u64);
             b.set_message(format!("return {ret}  {} env-steps/s", fmt_rate(sps)));
-        } else if !args.quiet {
+        } else if !quiet {
             outln!("{line}");
         }
     }
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let interrupted = interrupted.load(Ordering::Relaxed) && trainer.iteration < last;
-    if interrupted {
+    let interrupted = signalled && trainer.iteration < last;
+    if interrupted && lead {
         errln!(
             "interrupted: stopping after iteration {} of {total}",
             trainer.iteration
@@ -493,7 +499,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
     }
     if let Some(path) = &args.save {
         checkpoint::save(&trainer, path)?;
-        if !args.quiet || interrupted {
+        if lead && (!args.quiet || interrupted) {
             outln!("saved checkpoint to {}", path.display());
         }
     }
@@ -501,6 +507,9 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         return Err(super::Interrupted(wrote(&args)).into());
     }
     if !interrupted && trainer.iteration < total {
+        if !lead {
+            return Ok(());
+        }
         match &args.save {
             Some(path) => outln!(
                 "stopped after iteration {} of {total} (--stop-after); continue with --resume {}",
@@ -515,7 +524,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         }
         return Ok(());
     }
-    if interrupted {
+    if interrupted && lead {
         errln!("interrupted: evaluating the policy for --json/--record (Ctrl-C again to quit now)");
     }
     let t_eval = Instant::now();
@@ -530,27 +539,33 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
     };
     let eval_s = t_eval.elapsed().as_secs_f64();
     let wall_s = super::START.elapsed().as_secs_f64();
+    if !lead {
+        return match interrupted {
+            true => Err(super::Interrupted(wrote(&args)).into()),
+            false => Ok(()),
+        };
+    }
     outln!(
         "eval: mean return {:.1} over {} envs",
         eval.mean_return,
         cfg.eval_envs
     );
-    let train_s = rollout_s + update_s;
-    let steps_this_run = (timings.len() * cfg.batch_size()) as f64;
-    let timing = horde_ppo::Timing {
+    let timing = horde_ppo::Timing::new(
         wall_s,
-        env_steps_per_sec: if train_s > 0.0 {
-            steps_this_run / train_s
-        } else {
-            0.0
-        },
-        train_s,
-        rollout_s,
-        update_s,
         eval_s,
         threads,
-        iterations: timings,
-    };
+        comm.size(),
+        cfg.batch_size(),
+        timings,
+    );
+    if comm.size() > 1 && !args.quiet {
+        outln!(
+            "{} ranks: {} env-steps/s, {:.1} % of the training time exchanging data",
+            comm.size(),
+            fmt_rate(timing.env_steps_per_sec),
+            100.0 * timing.comm_s / timing.train_s.max(1e-12)
+        );
+    }
     let metrics = horde_ppo::RunMetrics::new(
         &trainer,
         &eval,

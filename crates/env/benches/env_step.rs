@@ -18,6 +18,7 @@ fn env_step(c: &mut Criterion) {
             let cfg = EnvConfig {
                 num_envs: n,
                 precision,
+                first_env: 0,
             };
             let mut env = make("cartpole", &cfg).unwrap();
             env.reset(Key::from_seed(0));

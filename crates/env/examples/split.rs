@@ -36,6 +36,7 @@ fn main() {
             &EnvConfig {
                 num_envs: n,
                 precision: p,
+                first_env: 0,
             },
         )
         .unwrap();

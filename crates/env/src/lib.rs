@@ -65,6 +65,12 @@ pub struct EnvConfig {
     pub num_envs: usize,
     /// Physics precision (default [`Precision::F32`]).
     pub precision: Precision,
+    /// The index of this batch's env 0 in a larger batch that is split into
+    /// blocks (data-parallel training: each process steps one block). Every
+    /// key an env draws (its reset states, its autoreset states) comes from
+    /// its index in the larger batch, so the block's envs are bitwise the
+    /// same envs as there. 0 for a batch of its own.
+    pub first_env: usize,
 }
 
 impl EnvConfig {
@@ -73,6 +79,7 @@ impl EnvConfig {
         EnvConfig {
             num_envs,
             precision: Precision::default(),
+            first_env: 0,
         }
     }
 }

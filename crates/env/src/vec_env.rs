@@ -71,6 +71,9 @@ pub struct VecEnv<T: Task, R: Real> {
     action_low: Vec<f32>,
     action_high: Vec<f32>,
     num_envs: usize,
+    /// The index of env 0 in the larger batch the keys are drawn for
+    /// ([`EnvConfig::first_env`](crate::EnvConfig::first_env)).
+    key_env0: usize,
     /// `qpos` of every block, `[nblocks * nq]` (block-major)
     qpos: Vec<R>,
     /// `qvel` of every block, `[nblocks * nv]`
@@ -177,6 +180,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
             .collect();
         let mut env = VecEnv {
             num_envs,
+            key_env0: 0,
             qpos: vec![R::default(); nblocks * model.nq],
             qvel: vec![R::default(); nblocks * model.nv],
             warm: vec![R::default(); nblocks * model.nv],
@@ -199,6 +203,17 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         };
         env.reset(Key::from_seed(0));
         Ok(env)
+    }
+
+    /// These envs as envs `first..first + num_envs` of a larger batch (see
+    /// [`EnvConfig::first_env`](crate::EnvConfig::first_env)), reset with
+    /// `Key::from_seed(0)` as that batch would be.
+    pub fn with_first_env(mut self, first: usize) -> Self {
+        if first != self.key_env0 {
+            self.key_env0 = first;
+            self.reset(Key::from_seed(0));
+        }
+        self
     }
 
     /// The compiled model.
@@ -338,6 +353,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         let task = &self.task;
         let nterms = T::REWARD_TERMS.len();
         let num_envs = self.num_envs;
+        let key_env0 = self.key_env0;
         let kd = kept_stride::<T>();
         (
             self.qpos
@@ -364,6 +380,7 @@ impl<T: Task, R: Real> VecEnv<T, R> {
                     model,
                     task,
                     first_env: c * per,
+                    key_env0,
                     num_envs,
                     actions,
                     reset_key,
@@ -391,6 +408,8 @@ struct Chunk<'a, T: Task, R: Real> {
     model: &'a Model,
     task: &'a T,
     first_env: usize,
+    /// the key index of the batch's env 0 (an env's keys use `key_env0 + e`)
+    key_env0: usize,
     num_envs: usize,
     actions: &'a [f32],
     /// where given, an env `e` that ends this step restarts from `fold_in(e)`
@@ -554,7 +573,7 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
                 c.ep_length[li] = rec.episode_length;
                 if rec.end.done() {
                     let key = match c.reset_key {
-                        Some(k) => k.fold_in((c.first_env + li) as u64),
+                        Some(k) => k.fold_in((c.key_env0 + c.first_env + li) as u64),
                         None => episode_key(slot.key, slot.ep.episode),
                     };
                     task.reset(c.model, key, &mut sc.qpos, &mut sc.qvel);
@@ -619,7 +638,7 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
             for l in 0..lanes {
                 let li = li0 + l;
                 let slot = &mut c.slots[li];
-                slot.key = env_key(self.root, c.first_env + li);
+                slot.key = env_key(self.root, c.key_env0 + c.first_env + li);
                 slot.ep = EpisodeState::default();
                 task.reset(
                     c.model,

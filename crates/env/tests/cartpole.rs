@@ -201,6 +201,7 @@ fn rollout_digest(
             &EnvConfig {
                 num_envs: n,
                 precision,
+                first_env: 0,
             },
         )
         .unwrap();
@@ -318,6 +319,7 @@ fn random_episode_lengths(precision: Precision, n: usize, per_env: usize, seed: 
         &EnvConfig {
             num_envs: n,
             precision,
+            first_env: 0,
         },
     )
     .unwrap();

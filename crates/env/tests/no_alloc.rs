@@ -34,6 +34,7 @@ fn allocs_per_steps(
             &EnvConfig {
                 num_envs: n,
                 precision,
+                first_env: 0,
             },
         )
         .unwrap();

@@ -31,6 +31,7 @@ fn restored_env_continues_bit_for_bit() {
         let cfg = EnvConfig {
             num_envs: 37,
             precision,
+            first_env: 0,
         };
         let mut a = make(task, &cfg).unwrap();
         a.reset(Key::from_seed(5));
@@ -53,6 +54,7 @@ fn mismatched_snapshots_are_refused() {
         &EnvConfig {
             num_envs: 8,
             precision: Precision::F32,
+            first_env: 0,
         },
     )
     .unwrap();
@@ -62,6 +64,7 @@ fn mismatched_snapshots_are_refused() {
         &EnvConfig {
             num_envs: 9,
             precision: Precision::F32,
+            first_env: 0,
         },
     )
     .unwrap();
@@ -72,6 +75,7 @@ fn mismatched_snapshots_are_refused() {
         &EnvConfig {
             num_envs: 8,
             precision: Precision::F64,
+            first_env: 0,
         },
     )
     .unwrap();

@@ -130,8 +130,26 @@ fn tensors(net: &Net) -> Vec<(String, Vec<usize>, Vec<u8>)> {
     out
 }
 
-/// Writes the trainer's state to `path` (atomically).
+/// Writes the trainer's state to `path` (atomically). In a run split over
+/// several ranks this is collective: every rank's env block is gathered and
+/// rank 0 alone writes the file (metadata `ranks` and `env_states`, one
+/// snapshot per rank, instead of `env_state`).
 pub fn save(trainer: &Trainer, path: &Path) -> Result<(), TrainError> {
+    let comm = trainer.comm();
+    let env_states = if comm.size() > 1 {
+        let mine = serde_json::to_string(&trainer.env().snapshot()).map_err(|e| err(path, e))?;
+        let all = crate::dist::gather_all(&**comm, mine.as_bytes())?;
+        if comm.rank() != 0 {
+            return Ok(());
+        }
+        let parts: Vec<String> = all
+            .into_iter()
+            .map(|b| String::from_utf8_lossy(&b).into_owned())
+            .collect();
+        Some(format!("[{}]", parts.join(",")))
+    } else {
+        None
+    };
     let net = &trainer.net;
     let owned: Vec<_> = tensors(net)
         .into_iter()
@@ -158,7 +176,15 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<(), TrainError> {
     meta.insert("iteration".to_string(), trainer.iteration.to_string());
     meta.insert("env_steps".to_string(), trainer.env_steps.to_string());
     meta.insert("records".to_string(), json(&trainer.records)?);
-    meta.insert("env_state".to_string(), json(&trainer.env().snapshot())?);
+    match env_states {
+        Some(states) => {
+            meta.insert("ranks".to_string(), comm.size().to_string());
+            meta.insert("env_states".to_string(), states);
+        }
+        None => {
+            meta.insert("env_state".to_string(), json(&trainer.env().snapshot())?);
+        }
+    }
     meta.insert("rng_key".to_string(), json(&trainer.keys.key.0)?);
     meta.insert(
         "adam_steps".to_string(),
@@ -302,7 +328,42 @@ pub fn read_progress(path: &Path) -> Result<(PpoConfig, usize, u64), TrainError>
 /// (it must describe the same networks and envs; only the budget may
 /// differ); `None` keeps the stored one.
 pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> {
-    let bytes = read(path)?;
+    load_with_comm(path, cfg, crate::dist::single())
+}
+
+/// [`load`] for one rank of a run split over `comm`'s ranks (collective):
+/// rank 0 reads the file and sends it to the others, every rank restores
+/// its own env block. The checkpoint must have been written by as many ranks.
+pub fn load_with_comm(
+    path: &Path,
+    cfg: Option<PpoConfig>,
+    comm: std::sync::Arc<dyn crate::dist::Comm>,
+) -> Result<Trainer, TrainError> {
+    let bytes = if comm.size() == 1 {
+        read(path)?
+    } else {
+        // [1, bytes...] from rank 0, or [0, its error message...].
+        let mine = if comm.rank() == 0 {
+            match read(path) {
+                Ok(b) => [&[1u8][..], &b].concat(),
+                Err(e) => [&[0u8][..], e.to_string().as_bytes()].concat(),
+            }
+        } else {
+            Vec::new()
+        };
+        let mut all = crate::dist::gather_all(&*comm, &mine)?;
+        let got = std::mem::take(&mut all[0]);
+        match got.split_first() {
+            Some((1, b)) => b.to_vec(),
+            Some((_, msg)) => {
+                return Err(err(
+                    path,
+                    format!("rank 0: {}", String::from_utf8_lossy(msg)),
+                ))
+            }
+            None => return Err(err(path, "rank 0 sent nothing")),
+        }
+    };
     let (st, meta) = open(path, &bytes)?;
     let stored: PpoConfig = field(path, &meta, "config")?;
     let cfg = cfg.unwrap_or_else(|| stored.clone());
@@ -347,7 +408,32 @@ pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> 
             ),
         ));
     }
-    let mut trainer = Trainer::new(cfg)?;
+    let ranks: usize = match meta.get("ranks") {
+        Some(_) => field(path, &meta, "ranks")?,
+        None => 1,
+    };
+    if ranks != comm.size() {
+        let by = |k: usize| match k {
+            1 => "one process".to_string(),
+            k => format!("{k} ranks"),
+        };
+        return Err(err(
+            path,
+            format!(
+                "the checkpoint was written by {}, this run has {}: resume it with the same \
+                 number of ranks ({})",
+                by(ranks),
+                by(comm.size()),
+                if ranks == 1 {
+                    "without mpirun".to_string()
+                } else {
+                    format!("mpirun -np {ranks}")
+                }
+            ),
+        ));
+    }
+    let rank = comm.rank();
+    let mut trainer = Trainer::with_comm(cfg, comm)?;
     let expected = tensors(&trainer.net);
     let mut loaded: Vec<Vec<f32>> = Vec::with_capacity(expected.len());
     for (name, shape, data) in &expected {
@@ -408,7 +494,18 @@ pub fn load(path: &Path, cfg: Option<PpoConfig>) -> Result<Trainer, TrainError> 
     trainer.env_steps = env_steps;
     trainer.records = records;
     trainer.keys.key = horde_rng::Key(field(path, &meta, "rng_key")?);
-    let snap: horde_env::EnvSnapshot = field(path, &meta, "env_state")?;
+    let snap: horde_env::EnvSnapshot = if ranks == 1 {
+        field(path, &meta, "env_state")?
+    } else {
+        let mut all: Vec<horde_env::EnvSnapshot> = field(path, &meta, "env_states")?;
+        if all.len() != ranks {
+            return Err(corrupt(
+                path,
+                format!("{} env states for {ranks} ranks", all.len()),
+            ));
+        }
+        all.swap_remove(rank)
+    };
     trainer
         .env_mut()
         .restore(&snap)

@@ -127,6 +127,15 @@ pub struct PpoConfig {
     /// Bound of the scaled rewards.
     #[arg(long, default_value_t = PpoConfig::default().clip_reward)]
     pub clip_reward: f64,
+    /// Split each minibatch's gradient into this many shards (contiguous
+    /// row ranges) whose gradients are added in shard order. 1 (the
+    /// default) changes nothing. In a data-parallel run (`mpirun -np K`)
+    /// rank `r` computes the shards `s` with `s % K == r`, so K shards
+    /// split the update's work over K ranks; a run gives the same bits for
+    /// any number of ranks, one process included, as long as this value is
+    /// the same.
+    #[arg(long, default_value_t = PpoConfig::default().grad_shards)]
+    pub grad_shards: usize,
     /// Width of the two hidden layers of actor and critic.
     #[arg(long, default_value_t = PpoConfig::default().hidden)]
     pub hidden: usize,
@@ -166,6 +175,7 @@ impl Default for PpoConfig {
             clip_obs: 10.0,
             norm_reward: false,
             clip_reward: 10.0,
+            grad_shards: 1,
             hidden: 64,
             eval_envs: 64,
             eval_steps: 0,
@@ -267,6 +277,24 @@ impl PpoConfig {
         self.num_envs * self.num_steps
     }
 
+    /// Refuses a config that cannot be split over `ranks` processes: each
+    /// rank steps a block of the `num_envs` training envs and of the
+    /// `eval_envs` evaluation envs, so both need at least one env per rank.
+    pub fn validate_ranks(&self, ranks: usize) -> Result<(), ConfigError> {
+        for (param, v) in [("num_envs", self.num_envs), ("eval_envs", self.eval_envs)] {
+            if v < ranks {
+                return Err(ConfigError::Invalid {
+                    param,
+                    value: v.to_string(),
+                    reason: format!(
+                        "cannot be split over {ranks} ranks (every rank steps at least one env)"
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// minibatch_size = batch_size / num_minibatches.
     pub fn minibatch_size(&self) -> usize {
         self.batch_size() / self.num_minibatches
@@ -294,6 +322,7 @@ impl PpoConfig {
             ("update_epochs", self.update_epochs),
             ("hidden", self.hidden),
             ("eval_envs", self.eval_envs),
+            ("grad_shards", self.grad_shards),
         ];
         for (param, v) in positive {
             if v == 0 {
@@ -316,6 +345,16 @@ impl PpoConfig {
                     self.num_envs,
                     self.num_steps,
                     self.batch_size()
+                ),
+            ));
+        }
+        if self.grad_shards > self.minibatch_size() {
+            return Err(bad(
+                "grad_shards",
+                self.grad_shards,
+                &format!(
+                    "is more than the {} rows of a minibatch (num_envs * num_steps / num_minibatches)",
+                    self.minibatch_size()
                 ),
             ));
         }

@@ -12,10 +12,13 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod dist;
 pub mod gae;
 pub mod loss;
 pub mod memory;
 pub mod metrics;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod net;
 pub mod normalize;
 pub mod policy;

@@ -95,6 +95,26 @@ pub struct PolicyStats {
     pub clipfrac: f32,
 }
 
+/// The running sums of [`PolicyLoss`] over some rows of a minibatch.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PolicySums {
+    /// sum of the rows' clipped surrogate terms.
+    pub pg_sum: f64,
+    /// sum of the rows' `(ratio - 1) - log ratio`.
+    pub kl_sum: f64,
+    /// rows whose ratio was outside the clip range.
+    pub clipped: usize,
+}
+
+impl PolicySums {
+    /// Adds the sums of the rows that follow (in row order).
+    pub fn add(&mut self, later: PolicySums) {
+        self.pg_sum += later.pg_sum;
+        self.kl_sum += later.kl_sum;
+        self.clipped += later.clipped;
+    }
+}
+
 /// The policy half of the loss, accumulated block by block of rows (so the
 /// network's fused training pass can feed it one block of outputs at a time):
 /// advantage normalisation uses the minibatch's raw advantages only, so it is
@@ -186,19 +206,51 @@ impl<'a> PolicyLoss<'a> {
     }
     // endregion
 
+    /// The sums over the rows seen since the last call (or since
+    /// [`PolicyLoss::new`]), which start again from zero: one gradient
+    /// shard's part of the minibatch (see [`crate::net::GradShards`]).
+    pub fn take_sums(&mut self) -> PolicySums {
+        let s = PolicySums {
+            pg_sum: self.pg_sum,
+            kl_sum: self.kl_sum,
+            clipped: self.clipped,
+        };
+        (self.pg_sum, self.kl_sum, self.clipped) = (0.0, 0.0, 0);
+        s
+    }
+
     /// The statistics, once every row went through [`PolicyLoss::rows`];
     /// adds the entropy bonus's gradient to `d_log_std`.
     pub fn finish(self, d_log_std: &mut [f32]) -> PolicyStats {
-        for d in d_log_std.iter_mut() {
-            *d -= self.c.ent_coef; // d(-ent_coef * entropy) / d log_std
-        }
-        let b = self.inp.advantages.len() as f64;
-        PolicyStats {
-            pg_loss: (self.pg_sum / b) as f32,
-            entropy: gaussian_entropy(self.inp.log_std),
-            approx_kl: (self.kl_sum / b) as f32,
-            clipfrac: self.clipped as f32 * self.inv_b,
-        }
+        let sums = PolicySums {
+            pg_sum: self.pg_sum,
+            kl_sum: self.kl_sum,
+            clipped: self.clipped,
+        };
+        let b = self.inp.advantages.len();
+        policy_stats(sums, b, self.inp.log_std, self.c, d_log_std)
+    }
+}
+
+/// [`PolicyLoss::finish`] from the sums over all `b` rows of a minibatch
+/// (the shards' sums added in shard order, see [`crate::net::GradShards`]):
+/// the statistics, and the entropy bonus's gradient added to `d_log_std`.
+pub fn policy_stats(
+    sums: PolicySums,
+    b: usize,
+    log_std: &[f32],
+    c: LossCoefs,
+    d_log_std: &mut [f32],
+) -> PolicyStats {
+    for d in d_log_std.iter_mut() {
+        *d -= c.ent_coef; // d(-ent_coef * entropy) / d log_std
+    }
+    let bf = b as f64;
+    PolicyStats {
+        pg_loss: (sums.pg_sum / bf) as f32,
+        entropy: gaussian_entropy(log_std),
+        approx_kl: (sums.kl_sum / bf) as f32,
+        clipfrac: sums.clipped as f32 * (1.0 / b as f32),
     }
 }
 

@@ -57,6 +57,23 @@ pub struct IterationTiming {
     pub rollout_s: f64,
     /// seconds in GAE + update.
     pub update_s: f64,
+    /// seconds of both spent exchanging data between ranks (0 for one process).
+    #[serde(default)]
+    pub comm_s: f64,
+}
+
+impl IterationTiming {
+    /// The figures of iteration `iteration`, of `batch_size` env steps, as
+    /// [`crate::Trainer::iterate`] timed it.
+    pub fn new(iteration: usize, batch_size: usize, t: &crate::IterTiming) -> IterationTiming {
+        IterationTiming {
+            iteration,
+            sps: batch_size as f64 / (t.rollout_s + t.update_s),
+            rollout_s: t.rollout_s,
+            update_s: t.update_s,
+            comm_s: t.comm_s,
+        }
+    }
 }
 
 /// Everything that depends on the clock or on the machine.
@@ -74,10 +91,58 @@ pub struct Timing {
     pub update_s: f64,
     /// seconds in the final evaluation.
     pub eval_s: f64,
-    /// worker threads.
+    /// worker threads (of each rank).
     pub threads: usize,
+    /// processes the run was split over (`mpirun -np`; 1 for one process).
+    #[serde(default = "one")]
+    pub ranks: usize,
+    /// seconds of the training iterations spent exchanging data between ranks.
+    #[serde(default)]
+    pub comm_s: f64,
     /// per-iteration figures.
     pub iterations: Vec<IterationTiming>,
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Timing {
+    /// The timing of a run from its iterations' figures (this process's
+    /// iterations, `batch_size` env steps each): the sums of their parts,
+    /// and env steps per second of training time.
+    pub fn new(
+        wall_s: f64,
+        eval_s: f64,
+        threads: usize,
+        ranks: usize,
+        batch_size: usize,
+        iterations: Vec<IterationTiming>,
+    ) -> Timing {
+        let (mut rollout_s, mut update_s, mut comm_s) = (0.0, 0.0, 0.0);
+        for t in &iterations {
+            rollout_s += t.rollout_s;
+            update_s += t.update_s;
+            comm_s += t.comm_s;
+        }
+        let train_s = rollout_s + update_s;
+        Timing {
+            wall_s,
+            env_steps_per_sec: if train_s > 0.0 {
+                (iterations.len() * batch_size) as f64 / train_s
+            } else {
+                0.0
+            },
+            train_s,
+            rollout_s,
+            update_s,
+            eval_s,
+            threads,
+            ranks,
+            comm_s,
+            iterations,
+        }
+    }
 }
 
 /// The metrics file of `horde train --json`.

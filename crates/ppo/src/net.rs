@@ -2,7 +2,10 @@
 //! state-independent log-std, critic), their Adam states, batched inference in
 //! fixed row chunks, and the two-core minibatch update.
 
-use crate::loss::{gaussian_logprob, value_rows, LossCoefs, LossInput, PolicyLoss};
+use crate::dist::Comm;
+use crate::loss::{
+    gaussian_logprob, policy_stats, value_rows, LossCoefs, LossInput, PolicyLoss, PolicySums,
+};
 use crate::train::TrainBatch;
 use horde_nn::{
     clip_scale, global_norm, ActorCritic, Adam, FusedWorkspace, Mlp, NnError, Workspace,
@@ -77,6 +80,130 @@ pub struct NetWorkspaces {
     actor_mb: ActorRows,
     critic_mb: CriticRows,
     value_scratch: Vec<f32>,
+    shards: ShardBufs,
+}
+
+/// How [`Net::train_step`] splits a minibatch's gradient: into `count`
+/// shards added in shard order, computed by the ranks of `comm` in turn.
+#[derive(Clone, Copy)]
+pub struct GradShards<'a> {
+    /// the number of shards (at least 1; `grad_shards` of the config).
+    pub count: usize,
+    /// the ranks that share the work (one process: [`crate::dist::SingleProcess`]).
+    pub comm: &'a dyn Comm,
+}
+
+impl GradShards<'_> {
+    /// One shard on one process: the whole minibatch at once.
+    pub fn one() -> GradShards<'static> {
+        GradShards {
+            count: 1,
+            comm: &crate::dist::SingleProcess,
+        }
+    }
+}
+
+/// Every shard's gradients and loss sums (`[count * width]`), and the bytes
+/// in which the ranks exchange them (sized once, at the first step).
+#[derive(Default)]
+struct ShardBufs {
+    actor: Vec<f32>,
+    log_std: Vec<f32>,
+    critic: Vec<f32>,
+    policy: Vec<PolicySums>,
+    value: Vec<f64>,
+    send: Vec<u8>,
+    recv: Vec<u8>,
+    counts: Vec<usize>,
+}
+
+impl ShardBufs {
+    fn ensure(&mut self, count: usize, pa: usize, ad: usize, pc: usize) {
+        let grow = |v: &mut Vec<f32>, n: usize| {
+            if v.len() != n {
+                v.resize(n, 0.0);
+            }
+        };
+        grow(&mut self.actor, count * pa);
+        grow(&mut self.log_std, count * ad);
+        grow(&mut self.critic, count * pc);
+        self.policy.resize(count, PolicySums::default());
+        self.value.resize(count, 0.0);
+    }
+
+    /// Bytes of one shard: its gradients, then pg_sum, kl_sum, clipped, v_sum.
+    fn shard_bytes(&self, count: usize) -> usize {
+        4 * (self.actor.len() + self.log_std.len() + self.critic.len()) / count + 4 * 8
+    }
+
+    /// Collective: sends this rank's shards (`s % ranks == rank`, in shard
+    /// order) and receives every other rank's, so every rank holds all.
+    fn exchange(&mut self, comm: &dyn Comm, count: usize) -> Result<(), crate::dist::CommError> {
+        let (rank, ranks) = (comm.rank(), comm.size());
+        let (pa, ad, pc) = (
+            self.actor.len() / count,
+            self.log_std.len() / count,
+            self.critic.len() / count,
+        );
+        let per = self.shard_bytes(count);
+        self.counts.clear();
+        self.counts
+            .extend((0..ranks).map(|r| per * (0..count).filter(|s| s % ranks == r).count()));
+        let total = per * count;
+        if self.recv.len() != total {
+            self.recv.resize(total, 0);
+        }
+        let s = &mut self.send;
+        s.clear();
+        for k in (rank..count).step_by(ranks) {
+            for part in [
+                &self.actor[k * pa..(k + 1) * pa],
+                &self.log_std[k * ad..(k + 1) * ad],
+                &self.critic[k * pc..(k + 1) * pc],
+            ] {
+                for x in part {
+                    s.extend_from_slice(&x.to_le_bytes());
+                }
+            }
+            let p = self.policy[k];
+            for x in [p.pg_sum, p.kl_sum, p.clipped as f64, self.value[k]] {
+                s.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        comm.allgather(&self.send, &self.counts, &mut self.recv)?;
+        let mut at = 0;
+        for r in 0..ranks {
+            for k in (r..count).step_by(ranks) {
+                let bytes = &self.recv[at..at + per];
+                at += per;
+                if r == rank {
+                    continue;
+                }
+                let mut it = bytes
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")));
+                for dst in [
+                    &mut self.actor[k * pa..(k + 1) * pa],
+                    &mut self.log_std[k * ad..(k + 1) * ad],
+                    &mut self.critic[k * pc..(k + 1) * pc],
+                ] {
+                    for d in dst.iter_mut() {
+                        *d = it.next().expect("sized above");
+                    }
+                }
+                let tail = &bytes[per - 32..];
+                let f =
+                    |i: usize| f64::from_le_bytes(tail[8 * i..8 * i + 8].try_into().expect("8"));
+                self.policy[k] = PolicySums {
+                    pg_sum: f(0),
+                    kl_sum: f(1),
+                    clipped: f(2) as usize,
+                };
+                self.value[k] = f(3);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The minibatch rows the actor's loss reads, gathered by its thread.
@@ -176,6 +303,7 @@ impl NetWorkspaces {
                 values: Vec::with_capacity(mb),
             },
             value_scratch: vec![0.0; max_rows.max(1)],
+            shards: ShardBufs::default(),
         }
     }
 
@@ -331,6 +459,11 @@ impl Net {
     /// `clip_grad_norm_`). The clipped Adam step is applied at the start of
     /// the next `train_step` (or by [`Net::flush`]), inside the same
     /// two-core join: one synchronisation per minibatch, same arithmetic.
+    ///
+    /// The minibatch's gradient is the sum of `shards.count` shard
+    /// gradients (row ranges `rows * s / count..rows * (s + 1) / count`),
+    /// added in shard order; this rank computes the shards `s` with
+    /// `s % ranks == rank` and gathers the others' (see [`crate::dist`]).
     pub fn train_step(
         &mut self,
         ws: &mut NetWorkspaces,
@@ -338,9 +471,16 @@ impl Net {
         c: LossCoefs,
         lr: f32,
         max_norm: f32,
-    ) -> Result<StepStats, NnError> {
+        shards: GradShards<'_>,
+    ) -> Result<StepStats, crate::train::TrainError> {
         let rows = b.idx.len();
         let (od, ad) = (self.actor.n_in(), self.act_dim());
+        let (pa, pc) = (self.actor.num_params(), self.critic.num_params());
+        let count = shards.count.max(1);
+        let (rank, ranks) = (shards.comm.rank(), shards.comm.size());
+        let range = |s: usize| (rows * s / count, rows * (s + 1) / count);
+        let mine = |s: &usize| s % ranks == rank;
+        ws.shards.ensure(count, pa, ad, pc);
         let pending = self.pending.take();
         let Net {
             actor,
@@ -356,6 +496,9 @@ impl Net {
         } = self;
         let (actor_ws, critic_ws) = (&mut ws.actor_train, &mut ws.critic_train);
         let (actor_mb, critic_mb) = (&mut ws.actor_mb, &mut ws.critic_mb);
+        let sh = &mut ws.shards;
+        let (sh_actor, sh_log_std, sh_policy) = (&mut sh.actor, &mut sh.log_std, &mut sh.policy);
+        let (sh_critic, sh_value) = (&mut sh.critic, &mut sh.value);
         let b = &b;
         let (policy, value) = rayon::join(
             || -> Result<_, NnError> {
@@ -376,16 +519,20 @@ impl Net {
                     old_values: &[],
                 };
                 let mut loss = PolicyLoss::new(&inp, c);
-                grad_log_std.iter_mut().for_each(|d| *d = 0.0);
-                actor.train_fused(
-                    &actor_mb.obs,
-                    rows,
-                    actor_ws,
-                    grad_actor,
-                    |row0, mean, d_mean| loss.rows(row0, mean, d_mean, grad_log_std),
-                )?;
-                let p = loss.finish(grad_log_std);
-                Ok((p, global_norm(&[grad_actor]), global_norm(&[grad_log_std])))
+                for s in (0..count).filter(mine) {
+                    let (lo, hi) = range(s);
+                    let gls = &mut sh_log_std[s * ad..(s + 1) * ad];
+                    gls.iter_mut().for_each(|d| *d = 0.0);
+                    actor.train_fused(
+                        &actor_mb.obs[lo * od..hi * od],
+                        hi - lo,
+                        actor_ws,
+                        &mut sh_actor[s * pa..(s + 1) * pa],
+                        |row0, mean, d_mean| loss.rows(lo + row0, mean, d_mean, gls),
+                    )?;
+                    sh_policy[s] = loss.take_sums();
+                }
+                Ok(())
             },
             || -> Result<_, NnError> {
                 if let Some((scale, lr)) = pending {
@@ -403,19 +550,52 @@ impl Net {
                     returns: &critic_mb.returns,
                     old_values: &critic_mb.values,
                 };
-                let mut v_sum = 0.0f64;
-                critic.train_fused(
-                    &critic_mb.obs,
-                    rows,
-                    critic_ws,
-                    grad_critic,
-                    |row0, v, d_v| v_sum += value_rows(&inp, c, rows, row0, v, d_v),
-                )?;
-                let v = 0.5 * (v_sum / rows as f64) as f32;
-                Ok((v, global_norm(&[grad_critic])))
+                for s in (0..count).filter(mine) {
+                    let (lo, hi) = range(s);
+                    let mut v_sum = 0.0f64;
+                    critic.train_fused(
+                        &critic_mb.obs[lo * od..hi * od],
+                        hi - lo,
+                        critic_ws,
+                        &mut sh_critic[s * pc..(s + 1) * pc],
+                        |row0, v, d_v| v_sum += value_rows(&inp, c, rows, lo + row0, v, d_v),
+                    )?;
+                    sh_value[s] = v_sum;
+                }
+                Ok(())
             },
         );
-        let ((p, n_actor, n_log_std), (v_loss, n_critic)) = (policy?, value?);
+        policy?;
+        value?;
+        if ranks > 1 {
+            ws.shards.exchange(shards.comm, count)?;
+        }
+        let sh = &ws.shards;
+        // The shard sums in shard order: the first copied, the others added.
+        let fold = |dst: &mut [f32], src: &[f32], width: usize| {
+            dst.copy_from_slice(&src[..width]);
+            for s in 1..count {
+                for (d, x) in dst.iter_mut().zip(&src[s * width..(s + 1) * width]) {
+                    *d += x;
+                }
+            }
+        };
+        fold(&mut self.grad_actor, &sh.actor, pa);
+        fold(&mut self.grad_log_std, &sh.log_std, ad);
+        fold(&mut self.grad_critic, &sh.critic, pc);
+        let mut sums = sh.policy[0];
+        let mut v_sum = sh.value[0];
+        for s in 1..count {
+            sums.add(sh.policy[s]);
+            v_sum += sh.value[s];
+        }
+        let p = policy_stats(sums, rows, &self.log_std, c, &mut self.grad_log_std);
+        let v_loss = 0.5 * (v_sum / rows as f64) as f32;
+        let (n_actor, n_log_std, n_critic) = (
+            global_norm(&[&self.grad_actor]),
+            global_norm(&[&self.grad_log_std]),
+            global_norm(&[&self.grad_critic]),
+        );
         // The global norm over all parameters, from the three parts in a fixed order.
         let sq = |x: f32| x as f64 * x as f64;
         let norm = (sq(n_actor) + sq(n_log_std) + sq(n_critic)).sqrt() as f32;

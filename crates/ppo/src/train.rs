@@ -6,6 +6,7 @@
 //! fixed order): results do not depend on the thread count.
 
 use crate::config::{PpoConfig, PrecisionName};
+use crate::dist::Comm;
 use crate::gae::{compute_gae, GaeInput};
 use crate::loss::LossCoefs;
 use crate::metrics::IterationRecord;
@@ -13,6 +14,7 @@ use crate::net::{Net, NetWorkspaces};
 use crate::normalize::{RewardScaler, RunningMeanStd};
 use horde_env::{BatchEnv, EnvConfig, Precision};
 use horde_rng::Key;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Errors of training.
@@ -41,6 +43,9 @@ pub enum TrainError {
     /// A counter (iterations, env steps) would overflow.
     #[error("{0} would overflow")]
     Overflow(&'static str),
+    /// The transport between the ranks of a data-parallel run failed.
+    #[error("between the ranks: {0}")]
+    Comm(#[from] crate::dist::CommError),
     /// The policy produced non-finite numbers (diverged training).
     #[error("training diverged at iteration {iteration}: {what} is not finite")]
     Diverged {
@@ -94,6 +99,9 @@ pub struct IterTiming {
     pub rollout_s: f64,
     /// seconds in GAE and the update.
     pub update_s: f64,
+    /// seconds of both spent exchanging data with the other ranks (0 for
+    /// one process).
+    pub comm_s: f64,
 }
 
 /// Rollout storage, `[num_steps][num_envs]` (preallocated once).
@@ -119,6 +127,8 @@ struct Rollout {
 /// A PPO run in progress: config, env, networks, optimizer, rollout storage.
 pub struct Trainer {
     cfg: PpoConfig,
+    /// the ranks this run is split over (one for a run of its own).
+    comm: Arc<dyn Comm>,
     /// the run's random keys (saved in checkpoints)
     pub(crate) keys: RunKeys,
     env: Box<dyn BatchEnv>,
@@ -149,17 +159,46 @@ pub struct Trainer {
 pub(crate) fn env_config(cfg: &PpoConfig, num_envs: usize) -> EnvConfig {
     EnvConfig {
         num_envs,
-        precision: match cfg.precision {
-            PrecisionName::F32 => Precision::F32,
-            PrecisionName::F64 => Precision::F64,
-        },
+        precision: precision(cfg),
+        first_env: 0,
     }
+}
+
+fn precision(cfg: &PpoConfig) -> Precision {
+    match cfg.precision {
+        PrecisionName::F32 => Precision::F32,
+        PrecisionName::F64 => Precision::F64,
+    }
+}
+
+/// The `num_envs` envs of `cfg`'s task, split over `comm`'s ranks.
+pub(crate) fn make_env(
+    cfg: &PpoConfig,
+    num_envs: usize,
+    comm: &Arc<dyn Comm>,
+) -> Result<Box<dyn BatchEnv>, TrainError> {
+    Ok(crate::dist::make_env(
+        &cfg.task,
+        &cfg.task_params,
+        precision(cfg),
+        num_envs,
+        comm,
+    )?)
 }
 
 impl Trainer {
     /// Validates the config, builds the env and the networks, resets the envs.
     pub fn new(cfg: PpoConfig) -> Result<Trainer, TrainError> {
+        Trainer::with_comm(cfg, crate::dist::single())
+    }
+
+    /// [`Trainer::new`] for one rank of a run split over `comm`'s ranks
+    /// (see [`crate::dist`]): every rank calls it with the same config, and
+    /// then makes the same calls; the trainers stay bitwise equal to one
+    /// process's.
+    pub fn with_comm(cfg: PpoConfig, comm: Arc<dyn Comm>) -> Result<Trainer, TrainError> {
         cfg.validate()?;
+        cfg.validate_ranks(comm.size())?;
         // Sizes first (from a one-env probe of the task), so that a run that
         // cannot fit is refused before anything large is allocated.
         let probe = horde_env::make_with_params(&cfg.task, &cfg.task_params, &env_config(&cfg, 1))?;
@@ -167,11 +206,7 @@ impl Trainer {
             .check()?;
         drop(probe);
         let (keys, init_key, reset_key) = RunKeys::new(cfg.seed);
-        let mut env = horde_env::make_with_params(
-            &cfg.task,
-            &cfg.task_params,
-            &env_config(&cfg, cfg.num_envs),
-        )?;
+        let mut env = make_env(&cfg, cfg.num_envs, &comm)?;
         env.reset(reset_key);
         let (obs_dim, act_dim) = (env.obs_dim(), env.act_dim());
         let net = Net::new(obs_dim, act_dim, cfg.hidden, init_key)?;
@@ -200,6 +235,7 @@ impl Trainer {
             perm: Vec::with_capacity(len),
             perm_scratch: Vec::with_capacity(len),
             cfg,
+            comm,
             keys,
             env,
             net,
@@ -245,6 +281,11 @@ impl Trainer {
         &self.cfg
     }
 
+    /// The ranks this run is split over.
+    pub fn comm(&self) -> &Arc<dyn Comm> {
+        &self.comm
+    }
+
     /// The training env (for recording its states).
     pub fn env(&self) -> &dyn BatchEnv {
         &*self.env
@@ -278,6 +319,7 @@ impl Trainer {
         on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
     ) -> Result<(IterationRecord, IterTiming), TrainError> {
         let t0 = Instant::now();
+        let comm0 = self.comm.seconds();
         let (ep_sum, ep_len_sum, ep_count) = self.rollout(on_frame)?;
         let t1 = Instant::now();
         self.gae();
@@ -311,6 +353,7 @@ impl Trainer {
             IterTiming {
                 rollout_s: (t1 - t0).as_secs_f64(),
                 update_s: (t2 - t1).as_secs_f64(),
+                comm_s: self.comm.seconds() - comm0,
             },
         ))
     }
@@ -454,6 +497,10 @@ impl Trainer {
             cfg.learning_rate as f32
         };
         let max_norm = cfg.max_grad_norm as f32;
+        let shards = crate::net::GradShards {
+            count: cfg.grad_shards,
+            comm: &*self.comm,
+        };
         let (key, mut update_key) = self.keys.key.split();
         self.keys.key = key;
         let mut sums = [0.0f64; 6];
@@ -478,6 +525,7 @@ impl Trainer {
                     coefs,
                     lr,
                     max_norm,
+                    shards,
                 )?;
                 if !(s.pg_loss.is_finite() && s.v_loss.is_finite() && s.grad_norm.is_finite()) {
                     return Err(TrainError::Diverged {
@@ -519,6 +567,7 @@ impl Trainer {
             &self.obs_rms,
             &mut self.ws,
             self.keys.eval_key,
+            &self.comm,
             on_frame,
         )
     }
@@ -536,6 +585,7 @@ impl Trainer {
             ..self.cfg.clone()
         };
         cfg.validate()?;
+        cfg.validate_ranks(self.comm.size())?;
         let part = crate::memory::eval_part(
             &cfg,
             cfg.eval_envs,
@@ -550,6 +600,7 @@ impl Trainer {
             &self.obs_rms,
             &mut self.ws,
             self.keys.eval_key,
+            &self.comm,
             on_frame,
         )
     }
@@ -604,17 +655,18 @@ fn observe(
 }
 
 /// The deterministic evaluation of `net` (observations normalised by the
-/// frozen `obs_rms` with `norm_obs`).
+/// frozen `obs_rms` with `norm_obs`), its envs split over `comm`'s ranks.
 pub(crate) fn evaluate_policy(
     cfg: &PpoConfig,
     net: &Net,
     obs_rms: &RunningMeanStd,
     ws: &mut NetWorkspaces,
     eval_key: Key,
+    comm: &Arc<dyn Comm>,
     on_frame: &mut dyn FnMut(&dyn BatchEnv, &[bool]),
 ) -> Result<EvalResult, TrainError> {
     let n = cfg.eval_envs;
-    let mut env = horde_env::make_with_params(&cfg.task, &cfg.task_params, &env_config(cfg, n))?;
+    let mut env = make_env(cfg, n, comm)?;
     env.reset(eval_key);
     let ad = env.act_dim();
     let mut mean = vec![0.0f32; n * ad];

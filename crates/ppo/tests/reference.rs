@@ -114,6 +114,7 @@ fn update_matches_the_jax_reference() {
                 coefs,
                 lr,
                 max_norm,
+                horde_ppo::net::GradShards::one(),
             )
             .unwrap();
         let close = |ours: f32, key: &str, tol: f64| {

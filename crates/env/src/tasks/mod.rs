@@ -38,10 +38,10 @@ macro_rules! registry {
                     let task = <$task>::from_params(params).map_err(EnvError::BadParams)?;
                     return Ok(match cfg.precision {
                         Precision::F32 => {
-                            Box::new(VecEnv::<$task, F32x16>::with_task(task, cfg.num_envs)?)
+                            Box::new(VecEnv::<$task, F32x16>::with_task(task, cfg.num_envs)?.with_first_env(cfg.first_env))
                         }
                         Precision::F64 => {
-                            Box::new(VecEnv::<$task, F64x8>::with_task(task, cfg.num_envs)?)
+                            Box::new(VecEnv::<$task, F64x8>::with_task(task, cfg.num_envs)?.with_first_env(cfg.first_env))
                         }
                     });
                 }
