@@ -74,12 +74,16 @@ fn main() -> ExitCode {
     // The commands that split their work over the ranks of an MPI job join
     // them; the others refuse to run as one of several ranks.
     let joined = match &cli.command {
-        Command::Train(_) | Command::Seeds(_) => cli::ranks::init(),
-        Command::Sweep(_) => cli::ranks::refuse_unsplit("sweep"),
-        Command::Tradeoff(_) => cli::ranks::refuse_unsplit("tradeoff"),
-        Command::Wallclock(_) => cli::ranks::refuse_unsplit("wallclock"),
+        Command::Train(_) | Command::Seeds(_) | Command::Sweep(_) | Command::Tradeoff(_) => {
+            cli::ranks::init()
+        }
+        Command::Model(_) => cli::ranks::refuse_unsplit("model"),
+        Command::Conformance(_) => cli::ranks::refuse_unsplit("conformance"),
+        Command::Env(_) => cli::ranks::refuse_unsplit("env"),
+        Command::Eval(_) => cli::ranks::refuse_unsplit("eval"),
         Command::Bench(_) => cli::ranks::refuse_unsplit("bench"),
-        _ => Ok(()),
+        Command::Wallclock(_) => cli::ranks::refuse_unsplit("wallclock"),
+        Command::Replay(_) => cli::ranks::refuse_unsplit("replay"),
     };
     if let Err(e) = joined {
         cli::err_line(format_args!("error: {e:#}"));

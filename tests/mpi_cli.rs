@@ -82,6 +82,33 @@ fn two_ranks_train_bit_for_bit_as_one_process() {
     let d = tmpdir("equal");
     let cartpole = ["--num-envs", "64", "--total-steps", "32768"];
     same_as_one_process(&d, "cartpole", &cartpole);
+    // The recording (every env's qpos per frame of the clips and the eval)
+    // gathers every rank's envs.
+    let (r1, r2) = (d.join("rec-1.json"), d.join("rec-2.json"));
+    let rec = |path: &Path, mpi: bool| {
+        let mut c = if mpi { mpirun() } else { Command::new(HORDE) };
+        if mpi {
+            c.args(["-np", "2", HORDE]);
+        }
+        c.args(["train", "--quiet", "--threads", "1", "--num-envs", "20"])
+            .args([
+                "--total-steps",
+                "7680",
+                "--eval-envs",
+                "6",
+                "--eval-steps",
+                "40",
+            ])
+            .arg("--record")
+            .arg(path);
+        ok(&format!("--record (mpi: {mpi})"), c.output().unwrap());
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        (v["clips"].clone(), v["eval"].clone())
+    };
+    let (a, b) = (rec(&r1, false), rec(&r2, true));
+    assert!(a.0.as_array().is_some_and(|c| !c.is_empty()), "clips");
+    assert_eq!(a, b, "the recording of 2 ranks differs from one process's");
     let sharded = [&cartpole[..], &["--grad-shards", "2"]].concat();
     same_as_one_process(&d, "cartpole-shards", &sharded);
     let hopper = [
@@ -443,13 +470,101 @@ fn two_ranks_on_two_hosts_over_a_veth_pair_train_as_one_process() {
 #[test]
 fn commands_that_do_not_split_over_ranks_refuse_to_run_as_two() {
     let out = mpirun()
-        .args(["-np", "2", HORDE, "sweep", "--num-envs", "16"])
+        .args(["-np", "2", HORDE, "bench", "env", "--task", "cartpole"])
+        .args(["--num-envs", "16", "--steps", "10"])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(
-        err.contains("`horde sweep` does not split its work over ranks"),
+        err.contains("`horde bench` does not split its work over ranks"),
         "{err}"
     );
+}
+
+/// `tradeoff` and `sweep` split each of their runs over the ranks: the
+/// tradeoff's deterministic results equal one process's, the sweep reports
+/// the ranks it measured.
+#[test]
+fn tradeoff_and_sweep_run_split_over_ranks() {
+    let d = tmpdir("tradeoff");
+    let (one, two, sweep) = (d.join("one.json"), d.join("two.json"), d.join("sweep.json"));
+    let args = [
+        "tradeoff",
+        "--quiet",
+        "--num-envs",
+        "16,32",
+        "--num-steps",
+        "32",
+    ];
+    let args = [
+        &args[..],
+        &[
+            "--total-steps",
+            "4096",
+            "--eval-envs",
+            "8",
+            "--eval-steps",
+            "80",
+        ],
+    ]
+    .concat();
+    let args = [&args[..], &["--threads", "1", "--json"]].concat();
+    ok(
+        "tradeoff alone",
+        Command::new(HORDE).args(&args).arg(&one).output().unwrap(),
+    );
+    ok(
+        "tradeoff over 2 ranks",
+        mpirun()
+            .args(["-np", "2", HORDE])
+            .args(&args)
+            .arg(&two)
+            .output()
+            .unwrap(),
+    );
+    let evals = |p: &Path| {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        let rows = v["rows"].as_array().expect("rows").clone();
+        let e: Vec<(u64, u64, String)> = rows
+            .iter()
+            .map(|r| {
+                (
+                    r["num_envs"].as_u64().unwrap(),
+                    r["gradient_updates"].as_u64().unwrap(),
+                    r["eval_return"].to_string(),
+                )
+            })
+            .collect();
+        (e, v["meta"]["ranks"].as_u64())
+    };
+    let (a, b) = (evals(&one), evals(&two));
+    assert_eq!(a.0.len(), 2);
+    assert_eq!(
+        a.0, b.0,
+        "the tradeoff over 2 ranks differs from one process's"
+    );
+    assert_eq!((a.1, b.1), (Some(1), Some(2)));
+    ok(
+        "sweep over 2 ranks",
+        mpirun()
+            .args(["-np", "2", HORDE, "sweep", "--quiet", "--num-envs", "16,32"])
+            .args([
+                "--repeats",
+                "1",
+                "--sample-steps",
+                "0",
+                "--threads",
+                "1",
+                "--json",
+            ])
+            .arg(&sweep)
+            .output()
+            .unwrap(),
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sweep).unwrap()).unwrap();
+    assert_eq!(v["meta"]["ranks"].as_u64(), Some(2), "{v}");
+    std::fs::remove_dir_all(&d).ok();
 }

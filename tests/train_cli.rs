@@ -311,7 +311,7 @@ fn under_an_mpi_launcher_horde_without_mpi_says_how_to_build_it() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(err.contains("--features mpi"), "{err}");
-    let out = run(&["sweep", "--num-envs", "16"]);
+    let out = run(&["bench", "env", "--task", "cartpole", "--num-envs", "16"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(err.contains("does not split its work over ranks"), "{err}");

@@ -30,7 +30,8 @@ pub fn refuse_unsplit(command: &str) -> anyhow::Result<()> {
     match launched_size() {
         Some(k) if k > 1 => anyhow::bail!(
             "`horde {command}` does not split its work over ranks ({k} were started, each \
-             would run all of it); only `horde train` and `horde seeds` do: run it without mpirun"
+             would run all of it and write the same outputs); only `horde train`, `seeds`, \
+             `sweep` and `tradeoff` do: run it without mpirun"
         ),
         _ => Ok(()),
     }

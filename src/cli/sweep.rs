@@ -64,9 +64,18 @@ pub fn run(args: Args) -> Result<()> {
         args.repeats,
         args.sample_steps,
     )?;
+    // Under mpirun every point's trainer is split over the ranks, so the
+    // sweep measures their throughput together; rank 0 prints and writes.
+    let comm = super::ranks::world();
+    let mut run = serde_json::to_value(&base)?;
+    run["sweep"] = serde_json::json!([
+        args.num_envs,
+        [args.warmup, args.repeats, args.sample_steps]
+    ]);
+    super::ranks::check_same_run(&*comm, &run.to_string())?;
     let pool = super::thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
-    let quiet = args.quiet;
+    let quiet = args.quiet || comm.rank() != 0;
     if !quiet {
         errln!(
             "warming up {} trainers ({} iteration{} each), then {} interleaved rounds of one timed sample \
@@ -85,6 +94,7 @@ pub fn run(args: Args) -> Result<()> {
             args.warmup,
             args.repeats,
             args.sample_steps,
+            &comm,
             &mut |stage| {
                 if quiet {
                     return;
@@ -98,11 +108,15 @@ pub fn run(args: Args) -> Result<()> {
             },
         )
     })?;
+    if comm.rank() != 0 {
+        return Ok(());
+    }
     let device = experiments::local_device();
     let meta = serde_json::json!({
         "horde_version": env!("CARGO_PKG_VERSION"),
         "device": device,
         "threads": threads,
+        "ranks": comm.size(),
         "warmup": args.warmup,
         "repeats": args.repeats,
         "sample_steps": args.sample_steps,

@@ -45,20 +45,27 @@ pub fn run(args: Args) -> Result<()> {
     // Every run is validated before any is trained: a budget smaller than one
     // iteration at some num_envs is rejected here, naming that num_envs.
     experiments::plan_tradeoff(&base, &args.num_envs)?;
+    // Under mpirun every run is split over the ranks (each num_envs must be
+    // at least their number); rank 0 prints and writes.
+    let comm = super::ranks::world();
+    let mut run = serde_json::to_value(&base)?;
+    run["num_envs_list"] = serde_json::json!(args.num_envs);
+    super::ranks::check_same_run(&*comm, &run.to_string())?;
+    let quiet = args.quiet || comm.rank() != 0;
     let pool = super::thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
     let runs: Vec<TradeoffRun> = pool.install(|| {
         let mut out = Vec::new();
         for &n in &args.num_envs {
-            if !args.quiet {
+            if !quiet {
                 errp!(
                     "num_envs {n:>6}: training {} iterations of {} env steps ... ",
                     base.total_steps / (n * base.num_steps),
                     n * base.num_steps
                 );
             }
-            let r = experiments::train_at(&base, n)?;
-            if !args.quiet {
+            let r = experiments::train_at(&base, n, &comm)?;
+            if !quiet {
                 errln!(
                     "eval return {:.1}, {} env-steps/s, {:.1} s",
                     r.eval_return,
@@ -70,12 +77,16 @@ pub fn run(args: Args) -> Result<()> {
         }
         anyhow::Ok(out)
     })?;
+    if comm.rank() != 0 {
+        return Ok(());
+    }
     let device = experiments::local_device();
     let notes = experiments::budget_notes(&runs, base.total_steps);
     let meta = serde_json::json!({
         "horde_version": env!("CARGO_PKG_VERSION"),
         "device": device,
         "threads": threads,
+        "ranks": comm.size(),
         "measured_at": horde_lab::wallclock::utc_now_rfc3339(),
         "what": "one training run per num_envs at the same env-step budget and seed; \
                  gradient_updates = iterations x update_epochs x num_minibatches; \

@@ -11,8 +11,10 @@
 
 use crate::seed_band::{SeedRow, SeedTiming};
 use crate::sweep_analysis::{fmt_thousands, SweepRow, TradeoffRow};
+use horde_ppo::dist::Comm;
 use horde_ppo::{ConfigError, EvalResult, PpoConfig, TrainError, Trainer};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Errors of the experiments. Each names the num_envs value it concerns.
@@ -256,13 +258,16 @@ pub enum SweepStage {
 /// iteration). Interleaving the rounds spreads load from other processes
 /// over all points instead of letting it fall on whichever point was being
 /// measured; medians over the rounds are reported, in the order given.
-/// Other hyperparameters come from `base`. Runs on the current rayon pool.
+/// Other hyperparameters come from `base`. Runs on the current rayon pool;
+/// each point's trainer is split over `comm`'s ranks (so under `mpirun` the
+/// sweep measures the ranks' throughput together; every rank must call it).
 pub fn sweep(
     base: &PpoConfig,
     num_envs: &[usize],
     warmup: usize,
     repeats: usize,
     sample_steps: usize,
+    comm: &Arc<dyn Comm>,
     on_progress: &mut dyn FnMut(SweepStage),
 ) -> Result<Vec<SweepMeasurement>, ExperimentError> {
     let configs = plan_sweep(base, num_envs, warmup, repeats, sample_steps)?;
@@ -275,7 +280,7 @@ pub fn sweep(
     let mut trainers = Vec::with_capacity(configs.len());
     for cfg in configs {
         let n = cfg.num_envs;
-        let mut trainer = Trainer::new(cfg).map_err(fail(n))?;
+        let mut trainer = Trainer::with_comm(cfg, Arc::clone(comm)).map_err(fail(n))?;
         for _ in 0..warmup {
             trainer.iterate(&mut |_, _| {}).map_err(fail(n))?;
         }
@@ -340,15 +345,21 @@ pub fn time_iterations(
     warmup: usize,
     repeats: usize,
 ) -> Result<SweepMeasurement, ExperimentError> {
-    let mut v = sweep(base, &[num_envs], warmup, repeats, 0, &mut |_| {})?;
+    let comm = horde_ppo::dist::single();
+    let mut v = sweep(base, &[num_envs], warmup, repeats, 0, &comm, &mut |_| {})?;
     Ok(v.remove(0))
 }
 
 /// Trains at `num_envs` with the budget and hyperparameters of `base`, then
-/// runs the deterministic evaluation. Runs on the current rayon pool.
-pub fn train_at(base: &PpoConfig, num_envs: usize) -> Result<TradeoffRun, ExperimentError> {
+/// runs the deterministic evaluation. Runs on the current rayon pool, split
+/// over `comm`'s ranks (every rank must call it).
+pub fn train_at(
+    base: &PpoConfig,
+    num_envs: usize,
+    comm: &Arc<dyn Comm>,
+) -> Result<TradeoffRun, ExperimentError> {
     let cfg = tradeoff_config(base, num_envs)?;
-    let run = train_and_evaluate(cfg.clone()).map_err(|cause| ExperimentError::Train {
+    let run = train_and_evaluate(cfg.clone(), comm).map_err(|cause| ExperimentError::Train {
         num_envs,
         cause: Box::new(cause),
     })?;
@@ -382,9 +393,9 @@ impl FullRun {
 }
 
 /// Trains `cfg` to its budget, timing the iterations, then evaluates.
-fn train_and_evaluate(cfg: PpoConfig) -> Result<FullRun, TrainError> {
+fn train_and_evaluate(cfg: PpoConfig, comm: &Arc<dyn Comm>) -> Result<FullRun, TrainError> {
     let start = Instant::now();
-    let mut trainer = Trainer::new(cfg)?;
+    let mut trainer = Trainer::with_comm(cfg, Arc::clone(comm))?;
     let mut train_s = 0.0;
     while !trainer.finished() {
         let t = Instant::now();
@@ -408,9 +419,11 @@ pub fn train_seed(base: &PpoConfig, seed: u64) -> Result<SeedRow, ExperimentErro
         seed,
         ..base.clone()
     };
-    let run = train_and_evaluate(cfg).map_err(|cause| ExperimentError::Seed {
-        seed,
-        cause: Box::new(cause),
+    let run = train_and_evaluate(cfg, &horde_ppo::dist::single()).map_err(|cause| {
+        ExperimentError::Seed {
+            seed,
+            cause: Box::new(cause),
+        }
     })?;
     Ok(SeedRow {
         seed,
@@ -611,7 +624,8 @@ mod tests {
     fn interleaved_sweep_reports_every_point_in_the_given_order() {
         let mut stages = Vec::new();
         // Samples of at least 100 env steps: 1 iteration of 8 x 16, 2 of 4 x 16.
-        let v = sweep(&tiny(), &[8, 4], 1, 2, 100, &mut |s| stages.push(s)).unwrap();
+        let one = horde_ppo::dist::single();
+        let v = sweep(&tiny(), &[8, 4], 1, 2, 100, &one, &mut |s| stages.push(s)).unwrap();
         assert_eq!(v.iter().map(|m| m.num_envs).collect::<Vec<_>>(), [8, 4]);
         for m in &v {
             assert_eq!(m.samples_s.len(), 2);
@@ -631,7 +645,8 @@ mod tests {
         );
         // Nothing is measured when one point is impossible.
         let mut called = false;
-        let e = sweep(&tiny(), &[8, 0], 1, 2, 0, &mut |_| called = true).unwrap_err();
+        let one = horde_ppo::dist::single();
+        let e = sweep(&tiny(), &[8, 0], 1, 2, 0, &one, &mut |_| called = true).unwrap_err();
         assert!(matches!(e, ExperimentError::Invalid { num_envs: 0, .. }));
         assert!(!called);
     }
@@ -642,16 +657,16 @@ mod tests {
             total_steps: 500,
             ..tiny()
         };
-        let a = train_at(&base, 8).unwrap();
+        let a = train_at(&base, 8, &horde_ppo::dist::single()).unwrap();
         // 500 / (8 * 16) = 3 whole iterations.
         assert_eq!(a.iterations, 3);
         assert_eq!(a.env_steps, 3 * 128);
         assert_eq!(a.gradient_updates, 3 * 4 * 4);
         assert!(a.eval_return >= 1.0 && a.eval_return <= 20.0);
         assert!(a.env_steps_per_sec > 0.0 && a.wall_s >= a.train_s);
-        let b = train_at(&base, 8).unwrap();
+        let b = train_at(&base, 8, &horde_ppo::dist::single()).unwrap();
         assert_eq!(a.eval_return, b.eval_return, "seeded runs must repeat");
-        let c = train_at(&base, 16).unwrap();
+        let c = train_at(&base, 16, &horde_ppo::dist::single()).unwrap();
         assert_eq!(c.iterations, 1);
         let notes = budget_notes(&[a.clone(), c.clone()], 500);
         assert_eq!(
@@ -681,7 +696,9 @@ mod tests {
                 "{id}"
             );
         }
-        let e = train_at(&base, 64).unwrap_err().to_string();
+        let e = train_at(&base, 64, &horde_ppo::dist::single())
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("num_envs 64: "), "{e}");
     }
 

@@ -10,11 +10,19 @@ use mpi::Threading;
 use std::sync::Mutex;
 use std::time::Instant;
 
+/// The communicator and the counts and displacements of the last exchange
+/// (kept, so that an exchange allocates nothing).
+struct World {
+    comm: SimpleCommunicator,
+    counts: Vec<i32>,
+    displs: Vec<i32>,
+}
+
 /// `MPI_COMM_WORLD`, initialised with `MPI_THREAD_SERIALIZED`: the trainer
 /// calls MPI from whichever thread runs it, one call at a time (the mutex
 /// makes that so). Dropping it finalises MPI.
 pub struct MpiComm {
-    world: Mutex<SimpleCommunicator>,
+    world: Mutex<World>,
     rank: usize,
     size: usize,
     seconds: Mutex<f64>,
@@ -42,7 +50,11 @@ impl MpiComm {
         let world = universe.world();
         let (rank, size) = (world.rank() as usize, world.size() as usize);
         Ok(MpiComm {
-            world: Mutex::new(world),
+            world: Mutex::new(World {
+                comm: world,
+                counts: Vec::with_capacity(size),
+                displs: Vec::with_capacity(size),
+            }),
             rank,
             size,
             seconds: Mutex::new(0.0),
@@ -67,23 +79,27 @@ impl Comm for MpiComm {
         let t = Instant::now();
         check_counts(self, local, counts, out)?;
         let too_big = || CommError("allgather: more than 2 GiB in one exchange".into());
-        let c: Vec<i32> = counts
-            .iter()
-            .map(|&n| i32::try_from(n).map_err(|_| too_big()))
-            .collect::<Result<_, _>>()?;
-        let mut displs = Vec::with_capacity(c.len());
-        let mut at = 0i32;
-        for &n in &c {
-            displs.push(at);
-            at = at.checked_add(n).ok_or_else(too_big)?;
-        }
         {
-            let world = self
+            let mut world = self
                 .world
                 .lock()
                 .map_err(|_| CommError("a thread panicked inside MPI".into()))?;
-            let mut part = PartitionMut::new(out, c, displs);
-            world.all_gather_varcount_into(local, &mut part);
+            let World {
+                comm,
+                counts: c,
+                displs,
+            } = &mut *world;
+            c.clear();
+            displs.clear();
+            let mut at = 0i32;
+            for &n in counts {
+                let n = i32::try_from(n).map_err(|_| too_big())?;
+                c.push(n);
+                displs.push(at);
+                at = at.checked_add(n).ok_or_else(too_big)?;
+            }
+            let mut part = PartitionMut::new(out, &c[..], &displs[..]);
+            comm.all_gather_varcount_into(local, &mut part);
         }
         if let Ok(mut s) = self.seconds.lock() {
             *s += t.elapsed().as_secs_f64();
