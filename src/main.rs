@@ -104,22 +104,28 @@ fn main() -> ExitCode {
         Command::Wallclock(a) => cli::wallclock::run(a),
         Command::Replay(a) => cli::replay::run(a),
     };
-    if let Err(e) = &result {
-        // With several ranks: names this rank and ends them all.
-        cli::ranks::fail(&format!("error: {e:#}"));
-    }
-    cli::ranks::finish();
-    match result {
+    // Every message is printed before the ranks leave MPI together (a
+    // rank that exits first, non-zero, makes mpirun end the others).
+    let lead = cli::ranks::world().rank() == 0;
+    let code = match &result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => match e.downcast_ref::<cli::Interrupted>() {
+            // Not a failure: every rank stopped after the same iteration
+            // and the files were written.
             Some(i) => {
-                cli::err_line(format_args!("{i}"));
+                if lead {
+                    cli::err_line(format_args!("{i}"));
+                }
                 ExitCode::from(130)
             }
             None => {
+                // With several ranks: names this rank and ends them all.
+                cli::ranks::fail(&format!("error: {e:#}"));
                 cli::err_line(format_args!("error: {e:#}"));
                 ExitCode::FAILURE
             }
         },
-    }
+    };
+    cli::ranks::finish();
+    code
 }

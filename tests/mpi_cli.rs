@@ -568,3 +568,59 @@ fn tradeoff_and_sweep_run_split_over_ranks() {
     assert_eq!(v["meta"]["ranks"].as_u64(), Some(2), "{v}");
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// Ctrl-C at mpirun (which passes SIGINT to the ranks) stops every rank
+/// after the same iteration; rank 0 writes the checkpoint and the JSON
+/// before any rank exits.
+#[test]
+fn ctrl_c_at_mpirun_stops_every_rank_and_writes_the_files() {
+    let d = tmpdir("sigint");
+    let (ck, json) = (d.join("ck.safetensors"), d.join("run.json"));
+    let tag = format!("HORDE_TEST_JOB=sigint-{}", std::process::id());
+    let mut child = mpirun()
+        .env("HORDE_TEST_JOB", tag.split_once('=').unwrap().1)
+        .args(["-x", "HORDE_TEST_JOB"])
+        .args(["-np", "2", HORDE, "train", "--task", "half_cheetah"])
+        .args(["--num-envs", "32", "--num-steps", "16", "--threads", "1"])
+        .args(["--eval-envs", "4", "--eval-steps", "20"])
+        .args(["--total-steps", "100000000", "--save"])
+        .arg(&ck)
+        .arg("--json")
+        .arg(&json)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while pids_of_rank(1, &tag).is_empty() {
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "rank 1 never started"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let status = wait_for(&mut child, Duration::from_secs(60));
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !status.success(),
+        "an interrupted run exits non-zero: {err}"
+    );
+    assert_eq!(
+        err.matches("interrupted: stopping after iteration").count(),
+        1,
+        "rank 0 alone says so: {err}"
+    );
+    assert!(!err.contains("ending every rank"), "not a failure: {err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(v["interrupted_after"].as_u64().is_some(), "{v}");
+    assert!(ck.exists());
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -99,9 +99,14 @@ pub fn fail(message: &str) {
     }
 }
 
-/// Leaves MPI (finalises it) at the end of a successful run.
+/// Leaves MPI at the end of a run: waits until every rank got here (so
+/// that rank 0 has written its files before any rank exits), then
+/// finalises it.
 pub fn finish() {
     let taken = WORLD.lock().unwrap_or_else(|p| p.into_inner()).take();
+    if let Some(comm) = &taken {
+        let _ = horde_ppo::dist::any(&**comm, false);
+    }
     drop(taken);
 }
 
