@@ -187,26 +187,25 @@ fn pids_of_rank(rank: usize, tag: &str) -> Vec<u32> {
     out
 }
 
-#[test]
-fn a_killed_rank_ends_the_job_and_leaves_no_checkpoint() {
-    let d = tmpdir("kill");
-    let ck = d.join("ck.safetensors");
-    let tag = format!("HORDE_TEST_JOB=kill-{}", std::process::id());
-    let mut child = mpirun()
+/// Starts a long 2-rank half_cheetah run tagged `tag` (its ranks'
+/// environment holds it) with `extra` flags, and waits until rank 1 runs;
+/// returns mpirun's child and rank 1's pid.
+fn start_long_job(tag: &str, extra: &[&std::ffi::OsStr]) -> (std::process::Child, u32) {
+    let child = mpirun()
         .env("HORDE_TEST_JOB", tag.split_once('=').unwrap().1)
         .args(["-x", "HORDE_TEST_JOB"])
         .args(["-np", "2", HORDE, "train", "--task", "half_cheetah"])
         .args(["--num-envs", "32", "--num-steps", "16", "--threads", "1"])
-        .args(["--total-steps", "100000000", "--save"])
-        .arg(&ck)
+        .args(["--eval-envs", "4", "--eval-steps", "20"])
+        .args(["--total-steps", "100000000"])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Rank 1 exists once its process has started; give the run a moment.
     let t = Instant::now();
-    let victim = loop {
-        if let Some(&p) = pids_of_rank(1, &tag).first() {
+    let rank1 = loop {
+        if let Some(&p) = pids_of_rank(1, tag).first() {
             break p;
         }
         assert!(
@@ -215,7 +214,17 @@ fn a_killed_rank_ends_the_job_and_leaves_no_checkpoint() {
         );
         std::thread::sleep(Duration::from_millis(100));
     };
+    // Give the run a moment past its start.
     std::thread::sleep(Duration::from_secs(3));
+    (child, rank1)
+}
+
+#[test]
+fn a_killed_rank_ends_the_job_and_leaves_no_checkpoint() {
+    let d = tmpdir("kill");
+    let ck = d.join("ck.safetensors");
+    let tag = format!("HORDE_TEST_JOB=kill-{}", std::process::id());
+    let (mut child, victim) = start_long_job(&tag, &["--save".as_ref(), ck.as_os_str()]);
     assert!(Command::new("kill")
         .args(["-9", &victim.to_string()])
         .status()
@@ -577,29 +586,13 @@ fn ctrl_c_at_mpirun_stops_every_rank_and_writes_the_files() {
     let d = tmpdir("sigint");
     let (ck, json) = (d.join("ck.safetensors"), d.join("run.json"));
     let tag = format!("HORDE_TEST_JOB=sigint-{}", std::process::id());
-    let mut child = mpirun()
-        .env("HORDE_TEST_JOB", tag.split_once('=').unwrap().1)
-        .args(["-x", "HORDE_TEST_JOB"])
-        .args(["-np", "2", HORDE, "train", "--task", "half_cheetah"])
-        .args(["--num-envs", "32", "--num-steps", "16", "--threads", "1"])
-        .args(["--eval-envs", "4", "--eval-steps", "20"])
-        .args(["--total-steps", "100000000", "--save"])
-        .arg(&ck)
-        .arg("--json")
-        .arg(&json)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t = Instant::now();
-    while pids_of_rank(1, &tag).is_empty() {
-        assert!(
-            t.elapsed() < Duration::from_secs(60),
-            "rank 1 never started"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    std::thread::sleep(Duration::from_secs(3));
+    let extra = [
+        "--save".as_ref(),
+        ck.as_os_str(),
+        "--json".as_ref(),
+        json.as_os_str(),
+    ];
+    let (mut child, _) = start_long_job(&tag, &extra);
     assert!(Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

@@ -308,6 +308,8 @@ pub struct DistEnv {
     num_envs: usize,
     obs_dim: usize,
     terms: usize,
+    /// bytes of one env's step results in an exchange
+    per_env: usize,
     obs: Vec<f32>,
     final_obs: Vec<f32>,
     reward: Vec<f32>,
@@ -363,6 +365,7 @@ impl DistEnv {
             num_envs,
             obs_dim: od,
             terms: nt,
+            per_env,
         };
         env.gather()?;
         Ok(env)
@@ -432,7 +435,7 @@ impl DistEnv {
             for (d, &c) in self.truncated[b.clone()].iter_mut().zip(&r[p..]) {
                 *d = c != 0;
             }
-            at += 8 + b.len() * (4 * (2 * od + nt + 3) + 2);
+            at += 8 + b.len() * self.per_env;
         }
         Ok(())
     }
