@@ -359,13 +359,21 @@ fn wallclock_upserts_its_tier_and_rewrites_the_readme_table() {
         TINY_TRAIN,
     ];
     let out = ok(&horde(&args));
-    assert!(out.contains("tier cpu-test: "), "{out}");
+    assert!(out.contains("tier cpu-test, run default: "), "{out}");
 
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4, "{text}");
-    // Other tiers are kept exactly as they were, in their order.
-    assert_eq!(lines[..3], csv_before.lines().collect::<Vec<_>>()[..3]);
+    // Other tiers are kept as they were, in their order; a table from before
+    // the run column holds default runs.
+    assert_eq!(
+        lines[..3],
+        [
+            "tier,device,run,wall_s,status,measured_at,horde_version",
+            "gpu-1x,1 datacenter GPU,default,,pending,,",
+            "cpu-old,\"Old CPU, 4 cores\",default,99.500,measured,2026-01-01T00:00:00Z,0.0.1"
+        ]
+    );
     let new = lines[3];
     assert!(new.starts_with("cpu-test,"), "{new}");
     assert!(
@@ -394,7 +402,7 @@ fn wallclock_upserts_its_tier_and_rewrites_the_readme_table() {
     assert!(md.ends_with("<!-- wallclock:end -->\n\nafter\n"), "{md}");
     assert!(!md.contains("stale table"));
     assert!(
-        md.contains("| cpu-test |") && md.contains("| gpu-1x |"),
+        md.contains("| cpu-test | ") && md.contains("| gpu-1x |"),
         "{md}"
     );
     assert!(
@@ -414,6 +422,22 @@ fn wallclock_upserts_its_tier_and_rewrites_the_readme_table() {
             .count(),
         1
     );
+    // Another task is a row of its own, named by the arguments it ran with.
+    let mut task_args = args.to_vec();
+    task_args.extend(["--task", "hopper"]);
+    let out = ok(&horde(&task_args));
+    assert!(out.contains("tier cpu-test, run --task hopper: "), "{out}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 5, "{text}");
+    assert!(
+        text.lines().nth(4).unwrap().starts_with("cpu-test,") && text.contains(",--task hopper,"),
+        "{text}"
+    );
+    let md = std::fs::read_to_string(&readme).unwrap();
+    assert!(md.contains("| `horde train --task hopper` |"), "{md}");
+    let err = failed(&horde(&["wallclock", "--csv", s(&csv), "--task", "hoper"]));
+    assert!(err.contains("hoper"), "{err}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), text);
     std::fs::remove_dir_all(&d).ok();
 }
 
@@ -510,14 +534,14 @@ fn wallclock_starts_a_new_table_with_pending_gpu_tiers() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines[0],
-        "tier,device,wall_s,status,measured_at,horde_version"
+        "tier,device,run,wall_s,status,measured_at,horde_version"
     );
     let pending: Vec<&&str> = lines.iter().filter(|l| l.contains(",pending,")).collect();
     assert!(!pending.is_empty(), "{text}");
     for l in pending {
         assert!(l.starts_with("gpu-"), "{l}");
         // Pending tiers carry no number: never estimated.
-        assert!(l.ends_with(",,pending,,"), "{l}");
+        assert!(l.ends_with(",default,,pending,,"), "{l}");
     }
     assert_eq!(
         lines.iter().filter(|l| l.starts_with("cpu-local,")).count(),

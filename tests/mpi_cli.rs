@@ -82,8 +82,9 @@ fn two_ranks_train_bit_for_bit_as_one_process() {
     let d = tmpdir("equal");
     let cartpole = ["--num-envs", "64", "--total-steps", "32768"];
     same_as_one_process(&d, "cartpole", &cartpole);
-    // The recording (every env's qpos per frame of the clips and the eval)
-    // gathers every rank's envs.
+    // The recording (the body poses of the first 36 envs per frame of the
+    // clips and the eval: envs of both ranks' blocks) gathers every rank's
+    // envs.
     let (r1, r2) = (d.join("rec-1.json"), d.join("rec-2.json"));
     let rec = |path: &Path, mpi: bool| {
         let mut c = if mpi { mpirun() } else { Command::new(HORDE) };

@@ -2,11 +2,13 @@
 //!
 //! Builds a synthetic recording of cartpoles (a simple cart-pole model with a
 //! controller that gets better with the iteration, envs falling and being
-//! reset), turns it into a page with `horde replay`, loads the page in
-//! headless chromium and checks: no console messages and no recorded JS
-//! errors, the page's self-check says `ok`, and the canvas frames are
-//! non-blank and change. A second page with an injected error must be
-//! reported as broken, so the check can fail.
+//! reset, drawn from the cartpole's MJCF scene), turns it into a page with
+//! `horde replay`, loads the page in headless chromium and checks: no
+//! console messages and no recorded JS errors, the page's self-check says
+//! `ok`, and the canvas frames are non-blank and change. Then the same for
+//! real recordings of short `horde train --record` runs of a planar task
+//! (Hopper, side view) and of Ant (perspective). A page with an injected
+//! error must be reported as broken, so the check can fail.
 //!
 //! Without a browser the test prints `SKIPPED: chromium not installed` to
 //! stderr and passes — except under `CI=true`, where it fails.
@@ -15,6 +17,7 @@
 //! also copies the screenshot to docs/replay.png.
 
 use horde_lab::recording::{IterationStats, Recorder, Recording};
+use horde_lab::scene::{scene, Poser};
 use horde_lab::sweep_analysis::SweepPoint;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -69,7 +72,12 @@ fn step(s: &mut [f64; 4], u: f64) {
 /// deterministic controller), into the open clip of `rec` if given; returns
 /// the mean episode length implied by the falls (env-steps / falls, capped
 /// at the 500-step time limit).
-fn rollout(mut rec: Option<&mut Recorder>, rng: &mut Rng, skill: f64, frames: usize) -> f64 {
+fn rollout(
+    mut rec: Option<(&mut Recorder, &mut Poser)>,
+    rng: &mut Rng,
+    skill: f64,
+    frames: usize,
+) -> f64 {
     let reset = |rng: &mut Rng| {
         [
             rng.uniform(0.05),
@@ -96,8 +104,10 @@ fn rollout(mut rec: Option<&mut Recorder>, rng: &mut Rng, skill: f64, frames: us
             fell.push(f);
             qpos.extend([env[0] as f32, env[2] as f32]);
         }
-        if let Some(r) = rec.as_deref_mut() {
-            r.push_frame_with_terminated(&qpos, &fell).unwrap();
+        if let Some((r, poser)) = rec.as_mut() {
+            let mut poses = Vec::new();
+            poser.poses(&qpos, &mut poses);
+            r.push_frame_with_terminated(&poses, &fell).unwrap();
         }
     }
     ((NUM_ENVS * frames) as f64 / falls.max(1) as f64).min(500.0)
@@ -106,7 +116,12 @@ fn rollout(mut rec: Option<&mut Recorder>, rng: &mut Rng, skill: f64, frames: us
 fn synthetic_recording() -> Recording {
     let iterations = 36u32;
     let config = serde_json::json!({"task": "cartpole", "num_envs": NUM_ENVS, "num_steps": 128, "seed": 0, "synthetic": true});
-    let mut rec = Recorder::new("cartpole", 2, 0.02, config);
+    let model = horde_mjcf::load_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models/cartpole.xml"),
+    )
+    .unwrap();
+    let mut poser = Poser::new(&model, NUM_ENVS).unwrap();
+    let mut rec = Recorder::new("cartpole", scene(&model).unwrap(), 0.02, config).unwrap();
     rec.set_solve_threshold(Some(350.0));
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let clip_at = [0u32, 6, 12, 20, 35];
@@ -116,7 +131,7 @@ fn synthetic_recording() -> Recording {
         let ret = if clip_at.contains(&it) {
             rec.begin_clip(&format!("iteration {it}"), it, NUM_ENVS)
                 .unwrap();
-            let ret = rollout(Some(&mut rec), &mut rng, skill, 128);
+            let ret = rollout(Some((&mut rec, &mut poser)), &mut rng, skill, 128);
             rec.end_clip().unwrap();
             ret
         } else {
@@ -141,7 +156,7 @@ fn synthetic_recording() -> Recording {
     }
     rec.begin_eval_clip("final eval", iterations - 1, NUM_ENVS)
         .unwrap();
-    let eval = rollout(Some(&mut rec), &mut rng, 1.0, 250);
+    let eval = rollout(Some((&mut rec, &mut poser)), &mut rng, 1.0, 250);
     rec.end_clip().unwrap();
     rec.set_eval(eval, NUM_ENVS).unwrap();
     rec.set_sweep(
@@ -369,9 +384,10 @@ fn replay_page_loads_and_draws_in_headless_chromium() {
     // The animation kept running without errors after the self-check, and the
     // UI shows the clip it is on.
     assert!(
-        run.stdout.contains("envs have not fallen"),
+        run.stdout.contains("envs have not terminated"),
         "status line missing"
     );
+    assert_eq!(check["camera"], "planar", "{check}");
     assert!(
         run.stdout.contains("visibility=\"visible\""),
         "learning-curve cursor not shown"
@@ -405,6 +421,131 @@ fn replay_page_loads_and_draws_in_headless_chromium() {
         std::fs::copy(&shot, &docs).unwrap();
         loud!("updated {}", docs.display());
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A real recording: `horde train --task TASK --record` on a tiny budget,
+/// rendered with `horde replay`, loaded in chromium; returns the self-check.
+fn task_page(browser: &Path, dir: &Path, task: &str, extra: &[&str]) -> serde_json::Value {
+    let rec = dir.join(format!("{task}.json"));
+    let page = dir.join(format!("{task}.html"));
+    let out = Command::new(env!("CARGO_BIN_EXE_horde"))
+        .args([
+            "train",
+            "--task",
+            task,
+            "--quiet",
+            "--threads",
+            "2",
+            "--record",
+        ])
+        .arg(&rec)
+        .args(extra)
+        .output()
+        .expect("run horde train");
+    assert!(
+        out.status.success(),
+        "horde train --task {task} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_horde"))
+        .arg("replay")
+        .arg(&rec)
+        .arg("-o")
+        .arg(&page)
+        .output()
+        .expect("run horde replay");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = chromium(browser, dir, &file_url(&page), &["--dump-dom".to_string()]);
+    let console = console_lines(&run.stderr);
+    assert!(
+        console.is_empty(),
+        "{task}: the page logged to the console:\n{}",
+        console.join("\n")
+    );
+    let (status, check) = self_check(&run.stdout);
+    assert_eq!(status, "ok", "{task}: {check}\nstderr:\n{}", run.stderr);
+    let pixels = check["canvas_pixels"].as_f64().unwrap();
+    for k in ["nonblank_first", "nonblank_later"] {
+        let n = check[k].as_f64().unwrap();
+        assert!(
+            n > 0.02 * pixels,
+            "{task}: {k} = {n} of {pixels} pixels ({check})"
+        );
+    }
+    assert_eq!(check["frames_differ"], true, "{task}: {check}");
+    // a screenshot of the eval clip, paused, is not blank either
+    let shot = dir.join(format!("{task}.png"));
+    let url = format!("{}#clip=1&frame=10&paused", file_url(&page));
+    let run = chromium(
+        browser,
+        dir,
+        &url,
+        &[format!("--screenshot={}", shot.display())],
+    );
+    assert!(console_lines(&run.stderr).is_empty(), "{}", run.stderr);
+    let png = std::fs::read(&shot).unwrap();
+    assert!(
+        png.len() > 40_000,
+        "{task}: screenshot is only {} bytes",
+        png.len()
+    );
+    check
+}
+
+#[test]
+fn task_pages_draw_a_planar_walker_and_ant_in_headless_chromium() {
+    let ci = std::env::var("CI").is_ok_and(|v| v == "true");
+    let Some(browser) = find_chromium() else {
+        if ci {
+            panic!("CI=true but chromium is not installed: the replay browser test must run in CI");
+        }
+        loud!(
+            "\n\n*** SKIPPED: chromium not installed — the task replay pages were NOT tested ***\n"
+        );
+        return;
+    };
+    let dir = scratch("tasks");
+    // two iterations of 16 envs x 64 steps: one training clip spanning both
+    let hopper = task_page(
+        &browser,
+        &dir,
+        "hopper",
+        &[
+            "--num-envs",
+            "16",
+            "--num-steps",
+            "64",
+            "--total-steps",
+            "2048",
+            "--eval-envs",
+            "8",
+        ],
+    );
+    assert_eq!(hopper["camera"], "planar", "{hopper}");
+    assert_eq!(hopper["clips"], 2, "{hopper}");
+    assert_eq!(hopper["envs_shown"], 16, "{hopper}");
+    let ant = task_page(
+        &browser,
+        &dir,
+        "ant",
+        &[
+            "--num-envs",
+            "8",
+            "--num-steps",
+            "32",
+            "--total-steps",
+            "256",
+            "--eval-envs",
+            "4",
+        ],
+    );
+    assert_eq!(ant["camera"], "perspective", "{ant}");
+    assert_eq!(ant["envs_shown"], 5, "{ant}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

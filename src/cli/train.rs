@@ -424,7 +424,8 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
     let mut recorder = args
         .record
         .as_ref()
-        .map(|_| super::record::TrainRecorder::new(&trainer));
+        .map(|_| super::record::TrainRecorder::new(&trainer))
+        .transpose()?;
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(
@@ -459,7 +460,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
                     r.frame(env, term);
                     watch_frame(env.num_envs());
                 });
-                r.end();
+                r.end(it);
                 res?
             }
             _ => trainer.iterate(&mut |env, _| watch_frame(env.num_envs()))?,
@@ -532,7 +533,7 @@ fn run_in_pool(args: Args, threads: usize) -> Result<()> {
         Some(r) => {
             r.begin_eval(&trainer);
             let e = trainer.evaluate(&mut |env, term| r.frame(env, term))?;
-            r.end();
+            r.end_eval();
             e
         }
         None => trainer.evaluate(&mut |_, _| {})?,

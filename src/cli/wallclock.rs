@@ -1,9 +1,10 @@
-//! `horde wallclock`: measures the default training run end to end on this
-//! machine (this very binary launched as `horde train --quiet --json <tmp>`,
-//! wall time from launch to exit), upserts this machine's tier in
-//! `wallclock.csv` as `measured`, keeps every other tier as it was (GPU tiers
-//! stay `pending` until measured on such hardware, never estimated), and,
-//! with `--update-readme`, rewrites the README table between its markers.
+//! `horde wallclock`: measures a training run end to end on this machine
+//! (this very binary launched as `horde train --quiet --json <tmp>`, with
+//! `--task`/`--config` when given; wall time from launch to exit), upserts
+//! this machine's row for that run in `wallclock.csv` as `measured`, keeps
+//! every other row as it was (GPU tiers stay `pending` until measured on such
+//! hardware, never estimated), and, with `--update-readme`, rewrites the
+//! README table between its markers.
 
 use anyhow::{bail, Context, Result};
 use horde_lab::wallclock::{replace_marked_section, utc_now_rfc3339, WallclockRow, WallclockTable};
@@ -36,6 +37,14 @@ pub struct Args {
     /// The tier this machine's measurement is filed under.
     #[arg(long, default_value = "cpu-local")]
     pub tier: String,
+    /// Measure `horde train --task NAME` instead of the default run (a row
+    /// of its own).
+    #[arg(long, value_name = "NAME")]
+    pub task: Option<String>,
+    /// Measure `horde train --config FILE` (with `--task` when given; a row
+    /// of its own), e.g. `configs/hopper.toml`.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Extra arguments for the measured `horde train` run, whitespace
     /// separated (for tests: a tiny budget). The row then no longer measures
     /// the default run.
@@ -137,29 +146,50 @@ pub fn run(args: Args) -> Result<()> {
             Some((path, text))
         }
     };
-    let extra: Vec<String> = args
+    if let Some(t) = &args.task {
+        horde_env::task_params(t, &Default::default()).with_context(|| format!("--task {t}"))?;
+    }
+    // The run: what `horde train` is given, which is also the row's key.
+    let mut run_args: Vec<String> = Vec::new();
+    if let Some(t) = &args.task {
+        run_args.extend(["--task".into(), t.clone()]);
+    }
+    if let Some(c) = &args.config {
+        if !c.is_file() {
+            bail!("--config {}: no such file", c.display());
+        }
+        run_args.extend(["--config".into(), c.display().to_string()]);
+    }
+    let run = match run_args.is_empty() {
+        true => horde_lab::wallclock::DEFAULT_RUN.to_string(),
+        false => run_args.join(" "),
+    };
+    let test_args: Vec<String> = args
         .train_args
         .as_deref()
         .unwrap_or("")
         .split_whitespace()
         .map(str::to_string)
         .collect();
-    if !extra.is_empty() {
+    if !test_args.is_empty() {
         errln!(
-            "warning: --train-args {:?}: this row will not measure the default training run",
-            extra.join(" ")
+            "warning: --train-args {:?}: this row will not measure the run it names",
+            test_args.join(" ")
         );
     }
+    let extra: Vec<String> = run_args.iter().chain(&test_args).cloned().collect();
     let exe = std::env::current_exe().context("locating the horde binary")?;
     let device = horde_lab::experiments::local_device();
     errln!(
-        "measuring `{} train --quiet` end to end on {device} ...",
-        exe.display()
+        "measuring `{} train --quiet{}` end to end on {device} ...",
+        exe.display(),
+        run_args.iter().map(|a| format!(" {a}")).collect::<String>()
     );
     let m = measure(&exe, &extra)?;
     let row = WallclockRow::measured(
         &args.tier,
         &device,
+        &run,
         m.wall_s,
         &utc_now_rfc3339(),
         env!("CARGO_PKG_VERSION"),
@@ -176,7 +206,7 @@ pub fn run(args: Args) -> Result<()> {
         super::write_output(path, text.as_bytes())?;
     }
     outln!(
-        "tier {}: {:.1} s wall, launch to exit{} on {device}",
+        "tier {}, run {run}: {:.1} s wall, launch to exit{} on {device}",
         args.tier,
         m.wall_s,
         m.eval_return

@@ -31,6 +31,7 @@ pub mod tasks;
 pub mod timing;
 mod vec_env;
 
+pub use horde_physics::Model;
 pub use horde_rng::Key;
 pub use task::{Task, TaskParams};
 pub use vec_env::VecEnv;
@@ -236,6 +237,9 @@ pub trait BatchEnv: Send {
     /// Generalized coordinates of every env `[num_envs * nq]` as `f32`
     /// (for recording / replay), written into `out` (resized).
     fn qpos_f32(&self, out: &mut Vec<f32>);
+    /// The compiled model every env simulates (sizes, geoms, joints: what a
+    /// replay needs to draw the envs from their `qpos`).
+    fn model(&self) -> &Model;
     /// Number of generalized coordinates per env.
     fn nq(&self) -> usize;
     /// Number of degrees of freedom per env.

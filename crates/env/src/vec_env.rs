@@ -757,6 +757,10 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
         }
     }
 
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
     fn nq(&self) -> usize {
         self.model.nq
     }

@@ -2,6 +2,8 @@
 //!
 //! * [`recording`]: the replay recording format and the [`recording::Recorder`]
 //!   a training loop feeds.
+//! * [`scene`]: what the replay draws, from a compiled model (its bodies,
+//!   geoms and camera), and the body poses of the envs from their `qpos`.
 //! * [`sweep_analysis`]: peak / plateau / cliff of a throughput sweep, and the
 //!   `horde sweep` / `horde tradeoff` tables and JSON reports.
 //! * [`svg`]: dependency-free SVG charts (throughput, tradeoff, learning curve).
@@ -15,13 +17,15 @@
 //!   budget or per seed), their up-front validation, and the local device
 //!   description.
 //!
-//! Everything but [`experiments`] is pure data in, text out; [`experiments`]
-//! drives the trainer of `horde-ppo`.
+//! Everything but [`experiments`] and [`scene`] is pure data in, text out;
+//! [`experiments`] drives the trainer of `horde-ppo`, [`scene`] the physics
+//! crate's kinematics.
 
 mod codec;
 pub mod experiments;
 pub mod recording;
 pub mod replay;
+pub mod scene;
 pub mod seed_band;
 pub mod svg;
 pub mod sweep_analysis;

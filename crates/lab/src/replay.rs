@@ -1,12 +1,20 @@
 //! The replay page: one self-contained HTML file (inline CSS, JS and data; no
 //! network access, no external scripts or fonts) that animates a
-//! [`Recording`]'s clips as a grid of cart-and-pole drawings.
+//! [`Recording`]'s clips as a grid of the recorded envs, drawing each geom of
+//! the model ([`crate::recording::Scene`]) at its body's recorded pose.
 //!
 //! What the page shows:
-//! * a canvas grid with one cart-and-pole per env of the selected clip (cart x
-//!   = `qpos[0]` on a rail, pole angle `qpos[1]`, 0 = upright; envs that just
-//!   fell flash red when the clip records terminations), play/pause, a clip
-//!   slider (iterations) and a frame slider, speed, keyboard shortcuts;
+//! * a canvas grid with one view per env of the selected clip (up to 64):
+//!   planes as a striped ground band (seen edge on) or a checkerboard,
+//!   spheres, capsules, boxes, cylinders and ellipsoids shaded in their
+//!   `rgba`, painted far to near. The camera is the scene's: orthographic
+//!   along the normal of the plane of motion (a side view of the planar
+//!   walkers and pendulums, a top view of Reacher) or a perspective view
+//!   from above and behind (Ant). It follows the tracked body (the root of
+//!   the tree) when the clip carries it further than 8 times the model's
+//!   size, and otherwise frames the whole range the body covers. Envs whose
+//!   episode just terminated flash red; play/pause, a clip slider
+//!   (iterations) and a frame slider, speed, keyboard shortcuts;
 //! * the learning curve (inline SVG from [`crate::svg`]) with the current
 //!   clip's iteration marked; clicking the curve jumps to the nearest clip;
 //! * the selected iteration's statistics, the final eval, the config;
@@ -22,7 +30,7 @@
 //! `body[data-status]` = `ok` / `fail` / `error`, and a hidden
 //! `<pre id="selfcheck">` whose text is JSON: `{"status", "errors",
 //! "nonblank_first", "nonblank_later", "frames_differ", "canvas_pixels",
-//! "clips", "envs_shown", "learning_curve", "sweep"}`, with the same values as
+//! "clips", "envs_shown", "camera", "learning_curve", "sweep"}`, with the same values as
 //! `data-*` attributes. `ok` requires no errors, both frames at least 0.5 %
 //! non-background pixels and the two frames differing.
 //!
@@ -39,13 +47,12 @@ use std::fmt::Write as _;
 /// charts without data are left out. A config with `"synthetic": true` is
 /// labelled as synthetic test data on the page.
 pub fn render_page(rec: &Recording) -> String {
-    let first_envs = rec.clips.first().map(|c| c.num_envs);
-    let num_envs = first_envs.or_else(|| {
-        rec.config
-            .get("num_envs")
-            .and_then(serde_json::Value::as_u64)
-            .map(|n| n as usize)
-    });
+    let num_envs = rec
+        .config
+        .get("num_envs")
+        .and_then(serde_json::Value::as_u64)
+        .map(|n| n as usize)
+        .or_else(|| rec.clips.first().map(|c| c.num_envs));
     let seed = rec.config.get("seed").map(|s| s.to_string());
     let total_steps = rec.iterations.last().map(|s| s.env_steps);
 
@@ -267,12 +274,9 @@ code { font-size: 12px; }
 const MAIN_JS: &str = r###"(function () {
 "use strict";
 var D = JSON.parse(document.getElementById("horde-data").textContent);
-var nq = D.nq, dt = D.control_dt;
+var S = D.scene, NB = S.bodies.length, W = 7 * NB, dt = D.control_dt;
 var cfg = D.config || {};
-function num(v, d) { return typeof v === "number" && isFinite(v) ? v : d; }
-var ANGLE_LIMIT = num(cfg.angle_limit, 0.2095);
-var CART_LIMIT = num(cfg.cart_limit, 2.4);
-var MAX_SHOWN = 256, FLASH = 14, BG = [11, 18, 32];
+var MAX_SHOWN = 64, FLASH = 14, BG = [11, 18, 32];
 var clips = D.clips || [];
 var $ = function (id) { return document.getElementById(id); };
 var canvas = $("envs"), ctx = canvas.getContext("2d");
@@ -284,17 +288,21 @@ function bytes(b64) {
   for (var i = 0; i < n; i++) u[i] = bin.charCodeAt(i);
   return u;
 }
-// Decoded clip: qpos per (frame, env, dof), frames since the env last fell.
+// Decoded clip: body poses per (frame, env, body), frames since the env last terminated.
 function decoded(c) {
   if (c._q) return c;
-  var ne = c.num_envs, nf = c.num_frames, n = nf * ne * nq;
+  var ne = c.num_envs, nf = c.num_frames, n = nf * ne * W;
   var u = bytes(c.data), dv = new DataView(u.buffer), q = new Float32Array(n), i;
   if (c.encoding === "f32") {
     for (i = 0; i < n; i++) q[i] = dv.getFloat32(4 * i, true);
   } else {
+    // constant channels (scale 0) are not stored: they are their offset
+    var k = 0;
     for (i = 0; i < n; i++) {
-      var v = dv.getInt16(2 * i, true), d = i % nq;
-      q[i] = v === -32768 ? NaN : c.offset[d] + c.scale[d] * v;
+      var d = i % W, sc = c.scale[d];
+      if (sc === 0) { q[i] = c.offset[d]; continue; }
+      var v = dv.getInt16(2 * k++, true);
+      q[i] = v === -32768 ? NaN : c.offset[d] + sc * v;
     }
   }
   var since = null, fallsUpTo = null, everFell = null;
@@ -311,14 +319,302 @@ function decoded(c) {
       fallsUpTo[f] = total; everFell[f] = ever;
     }
   }
-  var maxX = 0;
-  for (i = 0; i < n; i += nq) { var x = Math.abs(q[i]); if (isFinite(x) && x > maxX) maxX = x; }
-  c._q = q; c._since = since; c._falls = fallsUpTo; c._ever = everFell; c._maxX = maxX;
+  c._q = q; c._since = since; c._falls = fallsUpTo; c._ever = everFell;
   return c;
 }
 
-var railRange = CART_LIMIT;
-for (var ci = 0; ci < clips.length; ci++) railRange = Math.max(railRange, decoded(clips[ci])._maxX * 1.04);
+// ---- vectors and quaternions (w x y z, MuJoCo's order) ----
+function dot(a, b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+function cross(a, b) { return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]; }
+function add(a, b, k) { return [a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2]]; }
+function unit(a) { var n = Math.sqrt(dot(a, a)) || 1; return [a[0] / n, a[1] / n, a[2] / n]; }
+function qrot(q, v) {
+  var w = q[0], x = q[1], y = q[2], z = q[3];
+  var tx = 2 * (y * v[2] - z * v[1]), ty = 2 * (z * v[0] - x * v[2]), tz = 2 * (x * v[1] - y * v[0]);
+  return [v[0] + w * tx + y * tz - z * ty, v[1] + w * ty + z * tx - x * tz, v[2] + w * tz + x * ty - y * tx];
+}
+function qmul(a, b) {
+  return [a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+          a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+          a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]];
+}
+function qunit(q) { var n = Math.hypot(q[0], q[1], q[2], q[3]) || 1; return [q[0] / n, q[1] / n, q[2] / n, q[3] / n]; }
+
+// World pose of geom g of env e at frame f of clip c: {p, ex, ey, ez}, or null if not finite.
+function geomPose(c, f, e, g) {
+  var p = g.pos, q = g.quat;
+  if (g.body !== null && g.body !== undefined) {
+    var i = ((f * c.num_envs + e) * NB + g.body) * 7, a = c._q;
+    var bq = qunit([a[i + 3], a[i + 4], a[i + 5], a[i + 6]]);
+    p = add([a[i], a[i + 1], a[i + 2]], qrot(bq, g.pos), 1);
+    q = qmul(bq, g.quat);
+  }
+  if (!isFinite(p[0] + p[1] + p[2] + q[0] + q[1] + q[2] + q[3])) return null;
+  q = qunit(q);
+  return { p: p, ex: qrot(q, [1, 0, 0]), ey: qrot(q, [0, 1, 0]), ez: qrot(q, [0, 0, 1]) };
+}
+function boundRadius(g) {
+  var s = g.size;
+  switch (g.type) {
+    case "sphere": return s[0];
+    case "capsule": return s[0] + s[1];
+    case "cylinder": return Math.hypot(s[0], s[1]);
+    case "ellipsoid": return Math.max(s[0], s[1], s[2]);
+    case "box": return Math.hypot(s[0], s[1], s[2]);
+  }
+  return 0;
+}
+function bodyPos(c, f, e, b) { var i = ((f * c.num_envs + e) * NB + b) * 7; return [c._q[i], c._q[i + 1], c._q[i + 2]]; }
+
+// ---- the camera: basis from the scene, extent from the first frame ----
+var CAM = (function () {
+  var m = S.camera.mode, f, up;
+  if (m === "planar") {
+    f = unit(S.camera.normal);
+    if (Math.abs(f[2]) > 0.9) { if (f[2] > 0) f = [-f[0], -f[1], -f[2]]; up = [0, 1, 0]; }
+    else { if (f[1] < -1e-9 || (Math.abs(f[1]) <= 1e-9 && f[0] < 0)) f = [-f[0], -f[1], -f[2]]; up = [0, 0, 1]; }
+  } else {
+    var az = 75 * Math.PI / 180, el = -24 * Math.PI / 180;
+    f = [Math.cos(el) * Math.cos(az), Math.cos(el) * Math.sin(az), Math.sin(el)];
+    up = [0, 0, 1];
+  }
+  up = unit(add(up, f, -dot(up, f)));
+  var r = unit(cross(f, up));
+  // bounding box of the non-plane geoms at the first frame of env 0
+  var lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
+  var c = clips.length ? decoded(clips[0]) : null;
+  S.geoms.forEach(function (g) {
+    if (g.type === "plane" || g.rgba[3] <= 0) return;
+    var gp = c ? geomPose(c, 0, 0, g) : (g.body === null ? { p: g.pos } : null);
+    if (!gp) return;
+    var rb = boundRadius(g);
+    for (var k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], gp.p[k] - rb); hi[k] = Math.max(hi[k], gp.p[k] + rb); }
+  });
+  if (!(lo[0] <= hi[0])) { lo = [-1, -1, -1]; hi = [1, 1, 1]; }
+  var c0 = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
+  var ext = [(hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, (hi[2] - lo[2]) / 2];
+  var span = function (v) { return Math.abs(v[0]) * ext[0] + Math.abs(v[1]) * ext[1] + Math.abs(v[2]) * ext[2]; };
+  return { mode: m, f: f, u: up, r: r, c0: c0, hr: Math.max(0.05, span(r)), hu: Math.max(0.05, span(up)),
+           R: Math.max(0.05, Math.sqrt(dot(ext, ext))), fov: 45 * Math.PI / 180,
+           L: unit(add(add(up, f, -0.6), r, -0.35)) };
+})();
+
+// Per clip: whether the camera follows the tracked body, and where it looks otherwise.
+function viewOf(c) {
+  if (c._view) return c._view;
+  var tb = S.camera.track, ne = c.num_envs, nf = c.num_frames;
+  var lo = [Infinity, Infinity], hi = [-Infinity, -Infinity];
+  var axes = CAM.mode === "planar" ? [CAM.r] : [[1, 0, 0], [0, 1, 0]];
+  for (var f = 0; f < nf; f++) for (var e = 0; e < ne; e++) {
+    var p = bodyPos(c, f, e, tb);
+    for (var k = 0; k < axes.length; k++) {
+      var v = dot(p, axes[k]);
+      if (isFinite(v)) { lo[k] = Math.min(lo[k], v); hi[k] = Math.max(hi[k], v); }
+    }
+  }
+  var spanR = 0, mid = [0, 0];
+  for (var k = 0; k < axes.length; k++) {
+    if (!(lo[k] <= hi[k])) { lo[k] = hi[k] = 0; }
+    spanR = Math.max(spanR, hi[k] - lo[k]); mid[k] = (lo[k] + hi[k]) / 2;
+  }
+  var follow = spanR > 8 * (CAM.mode === "planar" ? CAM.hr : CAM.R);
+  c._view = { follow: follow, mid: mid, half: follow ? 0 : spanR / 2 };
+  return c._view;
+}
+
+// A projector for one cell: world point -> [x, y, depth, pixels per metre] (null behind the camera).
+function projector(c, f, e, x0, y0, w, h) {
+  var v = viewOf(c), cx = x0 + w / 2, cy = y0 + h / 2, tb = S.camera.track;
+  var root = bodyPos(c, f, e, tb);
+  if (!isFinite(root[0] + root[1] + root[2])) root = CAM.c0;
+  if (CAM.mode === "planar") {
+    var s = Math.min(w / (2 * (1.7 * CAM.hr + v.half)), h / (2 * 1.45 * CAM.hu));
+    var tr = v.follow ? dot(root, CAM.r) : v.mid[0], tu = dot(CAM.c0, CAM.u);
+    return { s: s, target: add(add([0, 0, 0], CAM.r, tr), CAM.u, tu), cam: null, proj: function (p) {
+      return [cx + s * (dot(p, CAM.r) - tr), cy - s * (dot(p, CAM.u) - tu), dot(p, CAM.f), s];
+    } };
+  }
+  var T = v.follow ? [root[0], root[1], CAM.c0[2]] : [v.mid[0], v.mid[1], CAM.c0[2]];
+  var dist = (CAM.R + v.half) / (0.6 * Math.tan(CAM.fov / 2));
+  var C = add(T, CAM.f, -dist), F = (h / 2) / Math.tan(CAM.fov / 2);
+  return { s: F / dist, target: T, cam: C, dist: dist, proj: function (p) {
+    var d = [p[0] - C[0], p[1] - C[1], p[2] - C[2]], z = dot(d, CAM.f);
+    if (z < 0.05) return null;
+    return [cx + F * dot(d, CAM.r) / z, cy - F * dot(d, CAM.u) / z, z, F / z];
+  } };
+}
+
+function rgb(g, k) {
+  var c = g.rgba, cl = function (v) { return Math.max(0, Math.min(255, Math.round(255 * v))); };
+  if (k <= 1) return "rgb(" + cl(c[0] * k) + "," + cl(c[1] * k) + "," + cl(c[2] * k) + ")";
+  var t = k - 1;
+  return "rgb(" + cl(c[0] + (1 - c[0]) * t) + "," + cl(c[1] + (1 - c[1]) * t) + "," + cl(c[2] + (1 - c[2]) * t) + ")";
+}
+// Direction on screen towards the light (up and to the left).
+function lightDir2() { var x = dot(CAM.L, CAM.r), y = -dot(CAM.L, CAM.u), n = Math.hypot(x, y) || 1; return [x / n, y / n]; }
+function roundFill(g, cx, cy, r) {
+  var l = lightDir2(), gr = ctx.createRadialGradient(cx + 0.4 * r * l[0], cy + 0.4 * r * l[1], 0.05 * r, cx, cy, r);
+  gr.addColorStop(0, rgb(g, 1.35)); gr.addColorStop(0.55, rgb(g, 1)); gr.addColorStop(1, rgb(g, 0.55));
+  return gr;
+}
+function bandFill(g, mx, my, nx, ny, r) {
+  var l = lightDir2();
+  if (nx * l[0] + ny * l[1] < 0) { nx = -nx; ny = -ny; }
+  var gr = ctx.createLinearGradient(mx + nx * r, my + ny * r, mx - nx * r, my - ny * r);
+  gr.addColorStop(0, rgb(g, 1.3)); gr.addColorStop(0.35, rgb(g, 1)); gr.addColorStop(1, rgb(g, 0.5));
+  return gr;
+}
+// Convex hull of 2-D points (monotone chain).
+function hull(pts) {
+  pts.sort(function (a, b) { return a[0] - b[0] || a[1] - b[1]; });
+  var cr = function (o, a, b) { return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]); };
+  var lower = [], upper = [], i;
+  for (i = 0; i < pts.length; i++) { while (lower.length >= 2 && cr(lower[lower.length - 2], lower[lower.length - 1], pts[i]) <= 0) lower.pop(); lower.push(pts[i]); }
+  for (i = pts.length - 1; i >= 0; i--) { while (upper.length >= 2 && cr(upper[upper.length - 2], upper[upper.length - 1], pts[i]) <= 0) upper.pop(); upper.push(pts[i]); }
+  return lower.slice(0, -1).concat(upper.slice(0, -1));
+}
+function poly(pts) { ctx.beginPath(); ctx.moveTo(pts[0][0], pts[0][1]); for (var i = 1; i < pts.length; i++) ctx.lineTo(pts[i][0], pts[i][1]); ctx.closePath(); }
+function projAll(P, pts) { var o = []; for (var i = 0; i < pts.length; i++) { var q = P.proj(pts[i]); if (!q) return null; o.push(q); } return o; }
+// Whether a surface with outward normal n at point p faces the camera.
+function facing(P, n, p) { return P.cam ? dot(n, add(P.cam, p, -1)) > 0 : dot(n, CAM.f) < -1e-9; }
+
+function drawCapsule(P, g, gp) {
+  var a = P.proj(add(gp.p, gp.ez, g.size[1])), b = P.proj(add(gp.p, gp.ez, -g.size[1]));
+  if (!a || !b) return;
+  var r1 = g.size[0] * a[3], r2 = g.size[0] * b[3], dx = b[0] - a[0], dy = b[1] - a[1], L = Math.hypot(dx, dy);
+  ctx.beginPath();
+  if (L <= Math.abs(r1 - r2) + 1e-6) {
+    var big = r1 >= r2 ? a : b, rb = Math.max(r1, r2);
+    ctx.arc(big[0], big[1], rb, 0, 2 * Math.PI);
+    ctx.fillStyle = roundFill(g, big[0], big[1], rb); ctx.fill(); return;
+  }
+  var phi = Math.atan2(dy, dx), al = Math.acos(Math.max(-1, Math.min(1, (r1 - r2) / L)));
+  ctx.arc(a[0], a[1], r1, phi + al, phi + 2 * Math.PI - al);
+  ctx.arc(b[0], b[1], r2, phi - al, phi + al);
+  ctx.closePath();
+  ctx.fillStyle = bandFill(g, (a[0] + b[0]) / 2, (a[1] + b[1]) / 2, -dy / L, dx / L, Math.max(r1, r2));
+  ctx.fill();
+  ctx.strokeStyle = rgb(g, 0.45); ctx.lineWidth = 0.7; ctx.stroke();
+}
+function drawSphere(P, g, gp) {
+  var c = P.proj(gp.p); if (!c) return;
+  var r = g.size[0] * c[3];
+  ctx.beginPath(); ctx.arc(c[0], c[1], r, 0, 2 * Math.PI);
+  ctx.fillStyle = roundFill(g, c[0], c[1], r); ctx.fill();
+}
+function drawEllipsoid(P, g, gp) {
+  var pts = [], s = g.size;
+  for (var i = 0; i <= 8; i++) for (var j = 0; j < 16; j++) {
+    var th = Math.PI * i / 8, ph = 2 * Math.PI * j / 16;
+    var l = [s[0] * Math.sin(th) * Math.cos(ph), s[1] * Math.sin(th) * Math.sin(ph), s[2] * Math.cos(th)];
+    pts.push(add(add(add(gp.p, gp.ex, l[0]), gp.ey, l[1]), gp.ez, l[2]));
+  }
+  var q = projAll(P, pts); if (!q) return;
+  var c = P.proj(gp.p), h = hull(q), r = 0;
+  h.forEach(function (v) { r = Math.max(r, Math.hypot(v[0] - c[0], v[1] - c[1])); });
+  poly(h); ctx.fillStyle = roundFill(g, c[0], c[1], r); ctx.fill();
+}
+function drawCylinder(P, g, gp) {
+  var ends = [[], []], N = 20;
+  for (var k = 0; k < 2; k++) {
+    var cc = add(gp.p, gp.ez, k ? -g.size[1] : g.size[1]);
+    for (var j = 0; j < N; j++) {
+      var t = 2 * Math.PI * j / N;
+      ends[k].push(add(add(cc, gp.ex, g.size[0] * Math.cos(t)), gp.ey, g.size[0] * Math.sin(t)));
+    }
+  }
+  var q0 = projAll(P, ends[0]), q1 = projAll(P, ends[1]); if (!q0 || !q1) return;
+  var a = P.proj(add(gp.p, gp.ez, g.size[1])), b = P.proj(add(gp.p, gp.ez, -g.size[1]));
+  var dx = b[0] - a[0], dy = b[1] - a[1], L = Math.hypot(dx, dy) || 1;
+  poly(hull(q0.concat(q1)));
+  ctx.fillStyle = bandFill(g, (a[0] + b[0]) / 2, (a[1] + b[1]) / 2, -dy / L, dx / L, g.size[0] * a[3]); ctx.fill();
+  var top = add(gp.p, gp.ez, g.size[1]), bot = add(gp.p, gp.ez, -g.size[1]);
+  var cap = facing(P, gp.ez, top) ? q0 : (facing(P, [-gp.ez[0], -gp.ez[1], -gp.ez[2]], bot) ? q1 : null);
+  if (cap) { poly(cap); ctx.fillStyle = rgb(g, 1.15); ctx.fill(); ctx.strokeStyle = rgb(g, 0.5); ctx.lineWidth = 0.7; ctx.stroke(); }
+}
+function drawBox(P, g, gp) {
+  var s = g.size, ax = [gp.ex, gp.ey, gp.ez];
+  for (var k = 0; k < 3; k++) for (var sg = -1; sg <= 1; sg += 2) {
+    var n = [ax[k][0] * sg, ax[k][1] * sg, ax[k][2] * sg], fc = add(gp.p, n, s[k]);
+    if (!facing(P, n, fc)) continue;
+    var i1 = (k + 1) % 3, i2 = (k + 2) % 3, corners = [];
+    [[-1, -1], [1, -1], [1, 1], [-1, 1]].forEach(function (uv) {
+      corners.push(add(add(fc, ax[i1], uv[0] * s[i1]), ax[i2], uv[1] * s[i2]));
+    });
+    var q = projAll(P, corners); if (!q) continue;
+    poly(q); ctx.fillStyle = rgb(g, 0.55 + 0.6 * Math.max(0, dot(n, CAM.L))); ctx.fill();
+    ctx.strokeStyle = rgb(g, 0.4); ctx.lineWidth = 0.7; ctx.stroke();
+  }
+}
+// A nice grid step (1, 2 or 5 x 10^k) near x.
+function niceStep(x) { var p = Math.pow(10, Math.floor(Math.log10(x))), m = x / p; return p * (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10); }
+function drawPlane(P, g, gp, x0, y0, w, h) {
+  var n = gp.ez;
+  if (!P.cam && Math.abs(dot(n, CAM.f)) < 0.3) {
+    // seen edge on: the ground as a band below its line, striped so motion shows
+    var d = unit(cross(n, CAM.f)); if (dot(d, CAM.r) < 0) d = [-d[0], -d[1], -d[2]];
+    var o = P.proj(gp.p), sd = [dot(d, CAM.r), -dot(d, CAM.u)], sb = [-dot(n, CAM.r), dot(n, CAM.u)];
+    var big = 4 * (w + h), tc = dot(add(P.target, gp.p, -1), d), half = (w / 2) / P.s / Math.max(0.2, Math.abs(sd[0]));
+    poly([[o[0] - sd[0] * big, o[1] - sd[1] * big], [o[0] + sd[0] * big, o[1] + sd[1] * big],
+          [o[0] + sd[0] * big + sb[0] * big, o[1] + sd[1] * big + sb[1] * big], [o[0] - sd[0] * big + sb[0] * big, o[1] - sd[1] * big + sb[1] * big]]);
+    ctx.fillStyle = rgb(g, 0.32); ctx.fill();
+    var sp = niceStep(Math.max(0.05, CAM.hu * 0.7)), band = Math.max(3, 0.05 * CAM.hu * P.s);
+    for (var k = Math.floor((tc - half) / sp) - 1; k <= Math.ceil((tc + half) / sp) + 1; k++) {
+      var a = P.proj(add(gp.p, d, k * sp)), b = P.proj(add(gp.p, d, (k + 1) * sp));
+      poly([a, b, [b[0] + sb[0] * band, b[1] + sb[1] * band], [a[0] + sb[0] * band, a[1] + sb[1] * band]]);
+      ctx.fillStyle = rgb(g, (k & 1) ? 0.55 : 0.85); ctx.fill();
+    }
+    return;
+  }
+  // a checkerboard around the camera's target
+  var rel = add(P.target, gp.p, -1), ca = dot(rel, gp.ex), cb = dot(rel, gp.ey);
+  var rad = P.cam ? 2.2 * P.dist : Math.hypot(w, h) / 2 / P.s;
+  var sp2 = niceStep(2 * rad / (P.cam ? 18 : 12)), lim = [g.size[0] > 0 ? g.size[0] : Infinity, g.size[1] > 0 ? g.size[1] : Infinity];
+  var i0 = Math.floor(Math.max(-lim[0], ca - rad) / sp2), i1 = Math.ceil(Math.min(lim[0], ca + rad) / sp2);
+  var j0 = Math.floor(Math.max(-lim[1], cb - rad) / sp2), j1 = Math.ceil(Math.min(lim[1], cb + rad) / sp2);
+  for (var i = i0; i < i1; i++) for (var j = j0; j < j1; j++) {
+    var a0 = Math.max(-lim[0], i * sp2), a1 = Math.min(lim[0], (i + 1) * sp2), b0 = Math.max(-lim[1], j * sp2), b1 = Math.min(lim[1], (j + 1) * sp2);
+    var q = projAll(P, [[a0, b0], [a1, b0], [a1, b1], [a0, b1]].map(function (ab) { return add(add(gp.p, gp.ex, ab[0]), gp.ey, ab[1]); }));
+    if (!q) continue;
+    poly(q); ctx.fillStyle = rgb(g, ((i + j) & 1) ? 0.42 : 0.62); ctx.fill();
+  }
+}
+
+function drawEnv(c, f, e, x0, y0, w, h, since) {
+  ctx.save();
+  ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
+  var P = projector(c, f, e, x0, y0, w, h), items = [], broken = false;
+  S.geoms.forEach(function (g) {
+    if (g.rgba[3] <= 0) return;
+    var gp = geomPose(c, f, e, g);
+    if (!gp) { broken = true; return; }
+    if (g.type === "plane") { drawPlane(P, g, gp, x0, y0, w, h); return; }
+    var pc = P.proj(gp.p);
+    if (pc) items.push({ g: g, gp: gp, z: pc[2] });
+  });
+  items.sort(function (a, b) { return b.z - a.z; });
+  items.forEach(function (it) {
+    ctx.globalAlpha = Math.max(0, Math.min(1, it.g.rgba[3]));
+    switch (it.g.type) {
+      case "capsule": drawCapsule(P, it.g, it.gp); break;
+      case "sphere": drawSphere(P, it.g, it.gp); break;
+      case "ellipsoid": drawEllipsoid(P, it.g, it.gp); break;
+      case "cylinder": drawCylinder(P, it.g, it.gp); break;
+      case "box": drawBox(P, it.g, it.gp); break;
+    }
+  });
+  ctx.globalAlpha = 1;
+  if (broken) {
+    ctx.fillStyle = "#94a3b8"; ctx.font = Math.round(h * 0.25) + "px system-ui, sans-serif";
+    ctx.textAlign = "center"; ctx.fillText("×", x0 + w / 2, y0 + h * 0.6);
+  }
+  if (since < FLASH) {
+    ctx.fillStyle = "rgba(239,68,68," + (0.42 * (1 - since / FLASH)).toFixed(3) + ")";
+    ctx.fillRect(x0, y0, w, h);
+  }
+  ctx.restore();
+}
 
 // Columns: few empty cells, grid roughly 1.5:1 wide.
 function gridFor(ne) {
@@ -343,36 +639,6 @@ function sizeCanvas(c) {
   return g;
 }
 
-function drawEnv(x0, y0, w, h, x, th, since) {
-  var cx = x0 + w / 2, railY = y0 + h * 0.78, half = w * 0.43, sx = half / railRange;
-  if (since < FLASH) {
-    ctx.fillStyle = "rgba(239,68,68," + (0.42 * (1 - since / FLASH)).toFixed(3) + ")";
-    ctx.fillRect(x0 + 1, y0 + 1, w - 2, h - 2);
-  }
-  // rail and its limits
-  ctx.strokeStyle = "#334155"; ctx.lineWidth = Math.max(1, h * 0.025);
-  ctx.beginPath(); ctx.moveTo(cx - half, railY); ctx.lineTo(cx + half, railY); ctx.stroke();
-  ctx.strokeStyle = "#64748b"; ctx.lineWidth = 1;
-  [-CART_LIMIT, CART_LIMIT].forEach(function (l) {
-    ctx.beginPath(); ctx.moveTo(cx + l * sx, railY - h * 0.05); ctx.lineTo(cx + l * sx, railY + h * 0.05); ctx.stroke();
-  });
-  if (!isFinite(x) || !isFinite(th)) {
-    ctx.fillStyle = "#64748b"; ctx.font = Math.round(h * 0.25) + "px system-ui, sans-serif";
-    ctx.textAlign = "center"; ctx.fillText("×", cx, y0 + h * 0.5); return;
-  }
-  var cartW = Math.max(10, w * 0.2), cartH = Math.max(6, h * 0.14);
-  var px = cx + x * sx, py = railY - cartH * 0.55;
-  var a = Math.abs(th);
-  var color = a < ANGLE_LIMIT * 0.5 ? "#34d399" : (a <= ANGLE_LIMIT ? "#fbbf24" : "#f87171");
-  ctx.fillStyle = "#cbd5e1";
-  ctx.fillRect(px - cartW / 2, py - cartH / 2, cartW, cartH);
-  var L = h * 0.6, tx = px + L * Math.sin(th), ty = py - L * Math.cos(th);
-  ctx.strokeStyle = color; ctx.lineCap = "round"; ctx.lineWidth = Math.max(2, w * 0.035);
-  ctx.beginPath(); ctx.moveTo(px, py); ctx.lineTo(tx, ty); ctx.stroke();
-  ctx.fillStyle = color; ctx.beginPath(); ctx.arc(tx, ty, Math.max(2, w * 0.03), 0, 2 * Math.PI); ctx.fill();
-  ctx.fillStyle = "#0f172a"; ctx.beginPath(); ctx.arc(px, py, Math.max(1.5, w * 0.015), 0, 2 * Math.PI); ctx.fill();
-}
-
 function draw(ci, f) {
   var c = clips[ci];
   if (!c) { ctx.fillStyle = "rgb(" + BG + ")"; ctx.fillRect(0, 0, canvas.width, canvas.height); return; }
@@ -380,15 +646,14 @@ function draw(ci, f) {
   var g = sizeCanvas(c), ne = c.num_envs;
   ctx.setTransform(g.dpr, 0, 0, g.dpr, 0, 0);
   ctx.fillStyle = "rgb(" + BG + ")"; ctx.fillRect(0, 0, g.cssW, g.cssH);
+  var base = f * ne;
+  for (var e = 0; e < g.shown; e++) {
+    var since = c._since ? c._since[base + e] : 65535;
+    drawEnv(c, f, e, (e % g.cols) * g.cellW, Math.floor(e / g.cols) * g.cellH, g.cellW, g.cellH, since);
+  }
   ctx.strokeStyle = "#1e293b"; ctx.lineWidth = 1;
   for (var r = 1; r < g.rows; r++) { ctx.beginPath(); ctx.moveTo(0, r * g.cellH); ctx.lineTo(g.cssW, r * g.cellH); ctx.stroke(); }
   for (var k = 1; k < g.cols; k++) { ctx.beginPath(); ctx.moveTo(k * g.cellW, 0); ctx.lineTo(k * g.cellW, g.cssH); ctx.stroke(); }
-  var base = f * ne;
-  for (var e = 0; e < g.shown; e++) {
-    var i = (base + e) * nq;
-    var since = c._since ? c._since[base + e] : 65535;
-    drawEnv((e % g.cols) * g.cellW, Math.floor(e / g.cols) * g.cellH, g.cellW, g.cellH, c._q[i], nq > 1 ? c._q[i + 1] : 0, since);
-  }
   ctx.setTransform(1, 0, 0, 1, 0, 0);
 }
 
@@ -403,21 +668,21 @@ function updateUi() {
   var c = clips[state.clip];
   if (!c) return;
   var ne = c.num_envs, f = state.frame, g = gridFor(ne);
-  setText("clip-title", (c.kind === "eval" ? "Deterministic eval · " : "Parallel training · ") + c.label +
-    " · " + ne + " envs" + (g.shown < ne ? " (showing " + g.shown + ")" : ""));
+  var of = c.kind === "eval" ? cfg.eval_envs : cfg.num_envs;
+  setText("clip-title", (c.kind === "eval" ? "Deterministic eval · policy of iteration " + c.iteration : "Parallel training · " + c.label) +
+    " · " + (typeof of === "number" && of > g.shown ? g.shown + " of " + of + " envs" : g.shown + " envs"));
   var badge = $("clip-kind"); badge.textContent = c.kind === "eval" ? "eval" : "train rollout";
   badge.className = "badge " + (c.kind === "eval" ? "eval" : "");
   $("clip").value = state.clip; $("frame").max = c.num_frames - 1; $("frame").value = f;
   setText("clip-out", (state.clip + 1) + "/" + clips.length + " · iter " + c.iteration);
   setText("frame-out", (f + 1) + "/" + c.num_frames + " · t = " + (f * dt).toFixed(2) + " s");
-  var line = $("status-line"), q = c._q, upright = 0;
-  for (var e = 0; e < ne; e++) { var th = q[(f * ne + e) * nq + 1]; if (Math.abs(th) <= ANGLE_LIMIT) upright++; }
+  var line = $("status-line");
   if (c._falls) {
     var never = ne - c._ever[f];
     line.innerHTML = "<span class='" + (never * 2 >= ne ? "ok" : "bad") + "'>" + never + " of " + ne +
-      " envs have not fallen</span> since the clip began · " + c._falls[f] + " falls so far (red flash = fell and reset)";
+      " envs have not terminated</span> since the clip began · " + c._falls[f] + " terminations so far (red flash = terminated and reset)";
   } else {
-    line.textContent = upright + " of " + ne + " poles within ±" + ANGLE_LIMIT + " rad at this frame";
+    line.textContent = ne + " envs" + (viewOf(c).follow ? " · the camera follows " + S.bodies[S.camera.track] : "");
   }
   var s = statsFor(c.iteration), rows = [];
   rows.push(["iteration", c.iteration + (D.iterations && D.iterations.length ? " of " + D.iterations[D.iterations.length - 1].iteration : "")]);
@@ -531,7 +796,7 @@ try {
   var b = nonBlank();
   check.nonblank_first = a.n; check.nonblank_later = b.n; check.canvas_pixels = a.total;
   check.frames_differ = a.hash !== b.hash;
-  check.envs_shown = gridFor(clips[0].num_envs).shown;
+  check.envs_shown = gridFor(clips[0].num_envs).shown; check.camera = S.camera.mode;
   check.learning_curve = !!area; check.sweep = !!document.querySelector("#sweep svg");
   var okPixels = a.n >= 0.005 * a.total && b.n >= 0.005 * b.total;
   check.status = okPixels && (check.frames_differ || clips[lc].num_frames === 1) ? "ok" : "fail";
@@ -566,16 +831,20 @@ mod tests {
     fn recording(with_sweep: bool) -> Recording {
         let mut r = Recorder::new(
             "cartpole",
-            2,
+            crate::recording::tests::scene(1),
             0.02,
             serde_json::json!({"seed": 0, "num_envs": 4, "note": "</script><script>alert(1)</script>"}),
-        );
+        )
+        .unwrap();
         r.set_solve_threshold(Some(350.0));
         for it in 0..3u32 {
             r.begin_clip(&format!("iteration {it}"), it, 4).unwrap();
             for f in 0..10 {
                 let q: Vec<f32> = (0..4)
-                    .flat_map(|e| [0.1 * e as f32, 0.02 * (f as f32 + e as f32).sin()])
+                    .flat_map(|e| {
+                        let a = 0.01 * (f as f32 + e as f32).sin();
+                        [0.1 * e as f32, 0.0, 1.0, a.cos(), 0.0, a.sin(), 0.0]
+                    })
                     .collect();
                 r.push_frame_with_terminated(&q, &[f == 5, false, false, false])
                     .unwrap();

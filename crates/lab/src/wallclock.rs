@@ -1,18 +1,26 @@
-//! `wallclock.csv`: the measured end-to-end wall-clock of the default training
-//! run, one row per tier (machine class).
+//! `wallclock.csv`: the measured end-to-end wall-clock of training runs, one
+//! row per tier (machine class) and run.
 //!
-//! Columns: `tier,device,wall_s,status,measured_at,horde_version`. A tier is
-//! either `measured` (with `wall_s` and `measured_at`) or `pending` (with
-//! `wall_s` empty: pending tiers are never estimated). Updating one tier keeps
-//! every other row exactly as it was. Writes are atomic.
+//! Columns: `tier,device,run,wall_s,status,measured_at,horde_version`. `run`
+//! is what was measured: [`DEFAULT_RUN`] for `horde train` with its defaults
+//! (cartpole), else the arguments given to `horde train` (`--task hopper
+//! --config configs/hopper.toml`); a file without the column (written before
+//! it existed) holds default runs. A row is either `measured` (with `wall_s`
+//! and `measured_at`) or `pending` (with `wall_s` empty: pending tiers are
+//! never estimated). Updating one row keeps every other row exactly as it
+//! was. Writes are atomic.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The `run` of the default training run (`horde train` without arguments).
+pub const DEFAULT_RUN: &str = "default";
+
 /// The CSV header, in column order.
-pub const HEADER: [&str; 6] = [
+pub const HEADER: [&str; 7] = [
     "tier",
     "device",
+    "run",
     "wall_s",
     "status",
     "measured_at",
@@ -86,6 +94,8 @@ pub struct WallclockRow {
     pub tier: String,
     /// Human description of the device.
     pub device: String,
+    /// What was measured: [`DEFAULT_RUN`] or the `horde train` arguments.
+    pub run: String,
     /// Seconds end to end (`None` exactly when pending).
     pub wall_s: Option<f64>,
     /// Measured or pending.
@@ -101,6 +111,7 @@ impl WallclockRow {
     pub fn measured(
         tier: &str,
         device: &str,
+        run: &str,
         wall_s: f64,
         measured_at: &str,
         horde_version: &str,
@@ -108,6 +119,7 @@ impl WallclockRow {
         WallclockRow {
             tier: tier.into(),
             device: device.into(),
+            run: run.into(),
             wall_s: Some(wall_s),
             status: Status::Measured,
             measured_at: measured_at.into(),
@@ -115,11 +127,12 @@ impl WallclockRow {
         }
     }
 
-    /// A pending row: no number, never estimated.
+    /// A pending row of the default run: no number, never estimated.
     pub fn pending(tier: &str, device: &str) -> WallclockRow {
         WallclockRow {
             tier: tier.into(),
             device: device.into(),
+            run: DEFAULT_RUN.into(),
             wall_s: None,
             status: Status::Pending,
             measured_at: String::new(),
@@ -137,6 +150,9 @@ impl WallclockRow {
         };
         if self.tier.trim().is_empty() {
             return bad("the tier name is empty");
+        }
+        if self.run.trim().is_empty() {
+            return bad("the run is empty (the default run is \"default\")");
         }
         match self.status {
             Status::Measured => match self.wall_s {
@@ -223,7 +239,8 @@ fn md_cell(s: &str) -> String {
 }
 
 impl WallclockTable {
-    /// Parses CSV text (header required, columns in any order).
+    /// Parses CSV text (header required, columns in any order; `run` may be
+    /// missing: every row is then a default run).
     pub fn parse(text: &str) -> Result<WallclockTable, WallclockError> {
         let mut lines = text
             .lines()
@@ -236,9 +253,13 @@ impl WallclockTable {
             });
         };
         let cols = split_csv_line(header.trim_start_matches('\u{feff}'), hl + 1)?;
-        let mut idx = [0usize; 6];
+        let mut idx = [None; 7];
         for (k, name) in HEADER.iter().enumerate() {
-            idx[k] = cols.iter().position(|c| c.trim() == *name).ok_or_else(|| {
+            idx[k] = cols.iter().position(|c| c.trim() == *name);
+            if idx[k].is_some() || *name == "run" {
+                continue;
+            }
+            return Err({
                 WallclockError::Parse {
                     line: hl + 1,
                     msg: format!(
@@ -246,7 +267,7 @@ impl WallclockTable {
                         HEADER.join(",")
                     ),
                 }
-            })?;
+            });
         }
         let mut table = WallclockTable::default();
         for (i, line) in lines {
@@ -257,8 +278,8 @@ impl WallclockTable {
                     msg: format!("{} fields, expected {}", f.len(), cols.len()),
                 });
             }
-            let get = |k: usize| f[idx[k]].trim().to_string();
-            let status = match get(3).as_str() {
+            let get = |k: usize| idx[k].map_or_else(String::new, |i| f[i].trim().to_string());
+            let status = match get(4).as_str() {
                 "measured" => Status::Measured,
                 "pending" => Status::Pending,
                 other => {
@@ -268,7 +289,7 @@ impl WallclockTable {
                     })
                 }
             };
-            let w = get(2);
+            let w = get(3);
             let wall_s = if w.is_empty() {
                 None
             } else {
@@ -277,22 +298,27 @@ impl WallclockTable {
                     msg: format!("wall_s {w:?} is not a number"),
                 })?)
             };
+            let run = match idx[2] {
+                Some(_) => get(2),
+                None => DEFAULT_RUN.to_string(),
+            };
             let row = WallclockRow {
                 tier: get(0),
                 device: get(1),
+                run,
                 wall_s,
                 status,
-                measured_at: get(4),
-                horde_version: get(5),
+                measured_at: get(5),
+                horde_version: get(6),
             };
             row.validate().map_err(|e| WallclockError::Parse {
                 line: i + 1,
                 msg: e.to_string(),
             })?;
-            if table.get(&row.tier).is_some() {
+            if table.get(&row.tier, &row.run).is_some() {
                 return Err(WallclockError::Parse {
                     line: i + 1,
-                    msg: format!("tier {:?} appears twice", row.tier),
+                    msg: format!("tier {:?} run {:?} appears twice", row.tier, row.run),
                 });
             }
             table.rows.push(row);
@@ -321,26 +347,30 @@ impl WallclockTable {
         }
     }
 
-    /// The row of `tier`, if any.
-    pub fn get(&self, tier: &str) -> Option<&WallclockRow> {
-        self.rows.iter().find(|r| r.tier == tier)
+    /// The row of `tier` and `run`, if any.
+    pub fn get(&self, tier: &str, run: &str) -> Option<&WallclockRow> {
+        self.rows.iter().find(|r| r.tier == tier && r.run == run)
     }
 
-    /// Replaces the row of `row.tier` in place, or appends it. Other rows are
-    /// untouched.
+    /// Replaces the row of `row.tier` and `row.run` in place, or appends it.
+    /// Other rows are untouched.
     pub fn upsert(&mut self, row: WallclockRow) -> Result<(), WallclockError> {
         row.validate()?;
-        match self.rows.iter_mut().find(|r| r.tier == row.tier) {
+        match self
+            .rows
+            .iter_mut()
+            .find(|r| r.tier == row.tier && r.run == row.run)
+        {
             Some(r) => *r = row,
             None => self.rows.push(row),
         }
         Ok(())
     }
 
-    /// Adds a pending row for `tier` unless the tier already has a row (a
-    /// measured tier is never demoted).
+    /// Adds a pending default-run row for `tier` unless the tier already has
+    /// one (a measured tier is never demoted).
     pub fn ensure_pending(&mut self, tier: &str, device: &str) {
-        if self.get(tier).is_none() {
+        if self.get(tier, DEFAULT_RUN).is_none() {
             self.rows.push(WallclockRow::pending(tier, device));
         }
     }
@@ -353,6 +383,7 @@ impl WallclockTable {
             let fields = [
                 csv_field(&r.tier),
                 csv_field(&r.device),
+                csv_field(&r.run),
                 r.wall_s.map(|w| format!("{w:.3}")).unwrap_or_default(),
                 r.status.as_str().to_string(),
                 csv_field(&r.measured_at),
@@ -374,18 +405,23 @@ impl WallclockTable {
 
     /// The table as Markdown (for the README).
     pub fn to_markdown(&self) -> String {
-        let mut o = String::from("| tier | device | wall-clock | status | measured at | horde |\n|---|---|---:|---|---|---|\n");
+        let mut o = String::from("| tier | device | run | wall-clock | status | measured at | horde |\n|---|---|---|---:|---|---|---|\n");
         for r in &self.rows {
             let wall = match r.wall_s {
                 Some(w) if w >= 60.0 => format!("{w:.1} s ({:.2} min)", w / 60.0),
                 Some(w) => format!("{w:.1} s"),
                 None => "not yet measured".to_string(),
             };
+            let run = match r.run.as_str() {
+                DEFAULT_RUN => "`horde train`".to_string(),
+                args => format!("`horde train {}`", md_cell(args).replace('`', "'")),
+            };
             let _ = writeln!(
                 o,
-                "| {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} |",
                 md_cell(&r.tier),
                 md_cell(&r.device),
+                run,
                 wall,
                 r.status.as_str(),
                 md_cell(&r.measured_at),
@@ -459,7 +495,13 @@ pub fn format_utc(secs: u64) -> String {
 mod tests {
     use super::*;
 
-    const SAMPLE: &str = "tier,device,wall_s,status,measured_at,horde_version\n\
+    const SAMPLE: &str = "tier,device,run,wall_s,status,measured_at,horde_version\n\
+cpu-local,\"2-core x86_64, 8 GiB\",default,29.400,measured,2026-12-12T05:50:00Z,0.1.0\n\
+gpu-h100,NVIDIA H100,default,,pending,,\n\
+gpu-4090,RTX 4090,default,,pending,,\n";
+
+    /// The same table as written before the `run` column existed.
+    const SAMPLE_V1: &str = "tier,device,wall_s,status,measured_at,horde_version\n\
 cpu-local,\"2-core x86_64, 8 GiB\",29.400,measured,2026-12-12T05:50:00Z,0.1.0\n\
 gpu-h100,NVIDIA H100,,pending,,\n\
 gpu-4090,RTX 4090,,pending,,\n";
@@ -473,6 +515,8 @@ gpu-4090,RTX 4090,,pending,,\n";
         assert_eq!(t.rows[1].status, Status::Pending);
         assert_eq!(t.rows[1].wall_s, None);
         assert_eq!(t.to_csv(), SAMPLE);
+        // a table without the run column holds default runs
+        assert_eq!(WallclockTable::parse(SAMPLE_V1).unwrap(), t);
     }
 
     #[test]
@@ -485,7 +529,17 @@ gpu-4090,RTX 4090,,pending,,\n";
         t.upsert(WallclockRow::measured(
             "cpu-local",
             "16-core",
+            DEFAULT_RUN,
             12.5,
+            "2026-12-13T00:00:00Z",
+            "0.2.0",
+        ))
+        .unwrap();
+        t.upsert(WallclockRow::measured(
+            "cpu-local",
+            "16-core",
+            "--task hopper --config configs/hopper.toml",
+            250.0,
             "2026-12-13T00:00:00Z",
             "0.2.0",
         ))
@@ -493,6 +547,7 @@ gpu-4090,RTX 4090,,pending,,\n";
         t.upsert(WallclockRow::measured(
             "cpu-arm",
             "M2",
+            DEFAULT_RUN,
             20.0,
             "2026-12-13T00:00:00Z",
             "0.2.0",
@@ -507,14 +562,27 @@ gpu-4090,RTX 4090,,pending,,\n";
         let tiers: Vec<&str> = back.rows.iter().map(|r| r.tier.as_str()).collect();
         assert_eq!(
             tiers,
-            ["cpu-local", "gpu-h100", "gpu-4090", "cpu-arm", "gpu-t4"]
+            [
+                "cpu-local",
+                "gpu-h100",
+                "gpu-4090",
+                "cpu-local",
+                "cpu-arm",
+                "gpu-t4"
+            ]
         );
         assert_eq!(back.rows[0].wall_s, Some(12.5));
+        assert_eq!(
+            back.get("cpu-local", "--task hopper --config configs/hopper.toml")
+                .unwrap()
+                .wall_s,
+            Some(250.0)
+        );
         assert_eq!(back.rows[0].device, "16-core");
         let orig = WallclockTable::parse(SAMPLE).unwrap();
         assert_eq!(back.rows[1], orig.rows[1]);
         assert_eq!(back.rows[2], orig.rows[2]);
-        assert_eq!(back.rows[4].status, Status::Pending);
+        assert_eq!(back.rows[5].status, Status::Pending);
         assert!(back.rows[1..3].iter().all(|r| r.wall_s.is_none()));
     }
 
@@ -532,10 +600,27 @@ gpu-4090,RTX 4090,,pending,,\n";
         .to_string();
         assert!(e.contains("line 2") && e.contains("never estimated"), "{e}");
         assert!(t
-            .upsert(WallclockRow::measured("cpu", "x", f64::NAN, "now", "v"))
+            .upsert(WallclockRow::measured(
+                "cpu",
+                "x",
+                DEFAULT_RUN,
+                f64::NAN,
+                "now",
+                "v"
+            ))
             .is_err());
         assert!(t
-            .upsert(WallclockRow::measured("cpu", "x", 1.0, "", "v"))
+            .upsert(WallclockRow::measured(
+                "cpu",
+                "x",
+                DEFAULT_RUN,
+                1.0,
+                "",
+                "v"
+            ))
+            .is_err());
+        assert!(t
+            .upsert(WallclockRow::measured("cpu", "x", " ", 1.0, "now", "v"))
             .is_err());
         assert!(t.rows.is_empty());
     }
@@ -551,7 +636,7 @@ gpu-4090,RTX 4090,,pending,,\n";
             ("tier,device,wall_s,status,measured_at,horde_version\na,\"b,,pending,,\n", "unterminated quote"),
             (
                 "tier,device,wall_s,status,measured_at,horde_version\na,b,,pending,,\na,c,,pending,,\n",
-                "appears twice",
+                "tier \"a\" run \"default\" appears twice",
             ),
         ];
         for (text, want) in cases {
@@ -570,26 +655,47 @@ gpu-4090,RTX 4090,,pending,,\n";
     #[test]
     fn markdown_rendering() {
         let mut t = WallclockTable::parse(SAMPLE).unwrap();
-        t.upsert(WallclockRow::measured("cpu|odd", "a|b", 90.0, "t", "v"))
-            .unwrap();
+        t.upsert(WallclockRow::measured(
+            "cpu|odd",
+            "a|b",
+            DEFAULT_RUN,
+            90.0,
+            "t",
+            "v",
+        ))
+        .unwrap();
+        t.upsert(WallclockRow::measured(
+            "cpu",
+            "x",
+            "--task ant",
+            1.0,
+            "t",
+            "v",
+        ))
+        .unwrap();
         let md = t.to_markdown();
         let lines: Vec<&str> = md.lines().collect();
         assert_eq!(
             lines[0],
-            "| tier | device | wall-clock | status | measured at | horde |"
+            "| tier | device | run | wall-clock | status | measured at | horde |"
         );
         assert_eq!(
             lines[2],
-            "| cpu-local | 2-core x86_64, 8 GiB | 29.4 s | measured | 2026-12-12T05:50:00Z | 0.1.0 |"
+            "| cpu-local | 2-core x86_64, 8 GiB | `horde train` | 29.4 s | measured | 2026-12-12T05:50:00Z | 0.1.0 |"
         );
         assert_eq!(
             lines[3],
-            "| gpu-h100 | NVIDIA H100 | not yet measured | pending |  |  |"
+            "| gpu-h100 | NVIDIA H100 | `horde train` | not yet measured | pending |  |  |"
         );
         assert!(
-            lines[5].starts_with("| cpu\\|odd | a\\|b | 90.0 s (1.50 min) |"),
+            lines[5].starts_with("| cpu\\|odd | a\\|b | `horde train` | 90.0 s (1.50 min) |"),
             "{}",
             lines[5]
+        );
+        assert!(
+            lines[6].contains("| `horde train --task ant` | 1.0 s |"),
+            "{}",
+            lines[6]
         );
     }
 

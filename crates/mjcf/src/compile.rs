@@ -163,6 +163,7 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
         geom_margin: Vec::with_capacity(ngeom),
         geom_gap: Vec::with_capacity(ngeom),
         geom_rbound: Vec::with_capacity(ngeom),
+        geom_rgba: Vec::with_capacity(ngeom),
         actuator_name: Vec::new(),
         actuator_trnid: Vec::new(),
         actuator_gear: Vec::new(),
@@ -548,6 +549,7 @@ pub(crate) fn compile(ctx: &Ctx, spec: &Spec) -> Result<Model> {
             m.geom_margin.push(g.margin);
             m.geom_gap.push(g.gap);
             m.geom_rbound.push(rbound(g.gtype, &cg.size));
+            m.geom_rgba.push(g.rgba);
         }
     }
 

@@ -111,7 +111,8 @@
 //!   `<mesh>`, `<tendon>`, `<pair>`, `<equality>` (defaults of elements that
 //!   are ignored or refused).
 //!
-//! Not listed in the report: the attributes `rgba` and `material` on geoms
+//! Not listed in the report: the attributes `rgba` (compiled into
+//! `geom_rgba`, which only the replay page reads) and `material` on geoms
 //! (rendering), `group` on joints, freejoints and motors (visualisation
 //! groups; they would only matter with `actuatorgroupdisable`, which is
 //! rejected), `magnetic` on `<option>`. All are still checked for

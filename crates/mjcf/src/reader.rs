@@ -198,6 +198,8 @@ pub(crate) struct GeomSpec {
     pub gap: f64,
     /// `material`, with the attribute's offset (checked against the assets).
     pub material: Option<(String, usize)>,
+    /// `rgba`: colour for rendering (MuJoCo's default `0.5 0.5 0.5 1`).
+    pub rgba: [f64; 4],
     pub group: i64,
     pub size: [f64; 3],
     /// `None` = MuJoCo's undefined (NaN) mass: use the density.
@@ -227,6 +229,7 @@ impl Default for GeomSpec {
             margin: 0.0,
             gap: 0.0,
             material: None,
+            rgba: [0.5, 0.5, 0.5, 1.0],
             group: 0,
             size: [0.0; 3],
             mass: None,
@@ -846,10 +849,8 @@ fn read_geom(ctx: &Ctx, node: Node, g: &mut GeomSpec, in_default: bool) -> Resul
                 g.alt = None;
             }
             "euler" | "axisangle" | "xyaxes" | "zaxis" => g.alt = alternative(ctx, node, &a)?,
-            // colour only: validated and ignored
-            "rgba" => {
-                fixed::<4>(ctx, node, &a)?;
-            }
+            // colour: no effect on dynamics, kept for the replay page
+            "rgba" => g.rgba = fixed(ctx, node, &a)?,
             n if GEOM_UNSUPPORTED.contains(&n) => return Err(unsupported_attr(ctx, node, &a)),
             _ => return Err(unknown_attr(ctx, node, &a)),
         }

@@ -371,6 +371,8 @@ fn ignored_elements_are_reported() {
 </mujoco>"#;
     let (m, report) = load_str_report(xml, "t.xml").unwrap();
     assert_eq!(m.ngeom, 2);
+    // rgba is compiled for the replay page; MuJoCo's default where unset
+    assert_eq!(m.geom_rgba, [[1.0, 0.0, 0.0, 1.0], [0.5, 0.5, 0.5, 1.0]]);
     let got: Vec<(&str, u32)> = report
         .ignored
         .iter()

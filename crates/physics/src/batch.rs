@@ -119,3 +119,13 @@ pub fn forward_batch<R: Real>(m: &Model, d: &mut Data<R>) {
         .par_chunks_mut(CHUNK_BLOCKS)
         .for_each(|blocks| dispatch(ForwardKernel { blocks }));
 }
+
+/// Position stage, kinematics only (`mj_kinematics`: `xpos`, `xquat`,
+/// `xmat`, `xipos`, `ximat` from `qpos`) on every world, serially. For
+/// readers of body poses (the replay recording), not the step loop.
+pub fn kinematics_batch<R: Real>(d: &mut Data<R>) {
+    let c = d.consts.clone();
+    for b in d.blocks.iter_mut() {
+        crate::smooth::kinematics(&c, b);
+    }
+}

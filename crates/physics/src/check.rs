@@ -48,7 +48,7 @@ impl Model {
     /// says so.
     pub fn check_supported(&self) -> Result<(), PhysicsError> {
         let m = self;
-        let sizes: [(&str, usize, usize); 53] = [
+        let sizes: [(&str, usize, usize); 54] = [
             ("body_parentid", m.body_parentid.len(), m.nbody),
             ("body_rootid", m.body_rootid.len(), m.nbody),
             ("body_weldid", m.body_weldid.len(), m.nbody),
@@ -88,6 +88,7 @@ impl Model {
             ("geom_margin", m.geom_margin.len(), m.ngeom),
             ("geom_gap", m.geom_gap.len(), m.ngeom),
             ("geom_rbound", m.geom_rbound.len(), m.ngeom),
+            ("geom_rgba", m.geom_rgba.len(), m.ngeom),
             ("qpos0", m.qpos0.len(), m.nq),
             ("qpos_spring", m.qpos_spring.len(), m.nq),
             ("dof_bodyid", m.dof_bodyid.len(), m.nv),

@@ -108,7 +108,9 @@ mod tests;
 #[cfg(test)]
 mod tests_v2;
 
-pub use batch::{forward_batch, step_batch, step_batch_with, StepReport, CHUNK_BLOCKS};
+pub use batch::{
+    forward_batch, kinematics_batch, step_batch, step_batch_with, StepReport, CHUNK_BLOCKS,
+};
 pub use check::PhysicsError;
 pub use consts::Consts;
 pub use data::{Block, Data};

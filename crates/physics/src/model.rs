@@ -391,6 +391,9 @@ pub struct Model {
     /// geom_rbound: radius of the bounding sphere about `geom_pos` (0 for
     /// planes: infinite).
     pub geom_rbound: Vec<f64>,
+    /// geom_rgba: colour for rendering (the geom's `rgba`, default `0.5 0.5
+    /// 0.5 1`; a material's colour is not read). No effect on dynamics.
+    pub geom_rgba: Vec<[f64; 4]>,
 
     // ---- actuators (nu), motors only ----
     /// actuator_name: name of each actuator (empty if unnamed).

@@ -153,6 +153,7 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
         geom_margin: vec![],
         geom_gap: vec![],
         geom_rbound: vec![],
+        geom_rgba: vec![],
         actuator_name: vec![String::new(); acts.len()],
         actuator_trnid: acts.iter().map(|a| a.0).collect(),
         actuator_gear: acts.iter().map(|a| a.1).collect(),
@@ -247,6 +248,7 @@ pub fn build(bodies: Vec<BodySpec>, acts: Vec<(usize, f64, Option<[f64; 2]>)>, o
         m.geom_margin.push(0.0);
         m.geom_gap.push(0.0);
         m.geom_rbound.push(0.1);
+        m.geom_rgba.push([0.5, 0.5, 0.5, 1.0]);
         m.ngeom += 1;
     }
     m
@@ -533,6 +535,7 @@ pub fn from_fixture_v2(f: &Value) -> Model {
         m.geom_margin.push(g["margin"].as_f64().unwrap());
         m.geom_gap.push(g["gap"].as_f64().unwrap());
         m.geom_rbound.push(g["rbound"].as_f64().unwrap());
+        m.geom_rgba.push([0.5, 0.5, 0.5, 1.0]);
     }
     m.actuator_name = vec![String::new(); nu];
     m.actuator_trnid = (0..nu)

@@ -561,6 +561,9 @@ impl BatchEnv for DistEnv {
                 .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))),
         );
     }
+    fn model(&self) -> &horde_env::Model {
+        self.local.model()
+    }
     fn nq(&self) -> usize {
         self.local.nq()
     }
