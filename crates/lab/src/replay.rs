@@ -365,6 +365,20 @@ function boundRadius(g) {
   }
   return 0;
 }
+// Points with radii whose spheres bound a geom tightly (a capsule's two ends,
+// a box's corners), for framing the view.
+function extentPoints(g, gp) {
+  var s = g.size;
+  switch (g.type) {
+    case "capsule": case "cylinder":
+      return [[add(gp.p, gp.ez, s[1]), s[0]], [add(gp.p, gp.ez, -s[1]), s[0]]];
+    case "box":
+      var o = [];
+      for (var i = 0; i < 8; i++) o.push([add(add(add(gp.p, gp.ex, (i & 1 ? 1 : -1) * s[0]), gp.ey, (i & 2 ? 1 : -1) * s[1]), gp.ez, (i & 4 ? 1 : -1) * s[2]), 0]);
+      return o;
+  }
+  return [[gp.p, boundRadius(g)]];
+}
 function bodyPos(c, f, e, b) { var i = ((f * c.num_envs + e) * NB + b) * 7; return [c._q[i], c._q[i + 1], c._q[i + 2]]; }
 
 // ---- the camera: basis from the scene, extent from the first frame ----
@@ -385,11 +399,12 @@ var CAM = (function () {
   var lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
   var c = clips.length ? decoded(clips[0]) : null;
   S.geoms.forEach(function (g) {
-    if (g.type === "plane" || g.rgba[3] <= 0) return;
-    var gp = c ? geomPose(c, 0, 0, g) : (g.body === null ? { p: g.pos } : null);
+    if (g.type === "plane" || g.rgba[3] <= 0 || !c) return;
+    var gp = geomPose(c, 0, 0, g);
     if (!gp) return;
-    var rb = boundRadius(g);
-    for (var k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], gp.p[k] - rb); hi[k] = Math.max(hi[k], gp.p[k] + rb); }
+    extentPoints(g, gp).forEach(function (e) {
+      for (var k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], e[0][k] - e[1]); hi[k] = Math.max(hi[k], e[0][k] + e[1]); }
+    });
   });
   if (!(lo[0] <= hi[0])) { lo = [-1, -1, -1]; hi = [1, 1, 1]; }
   var c0 = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
@@ -429,7 +444,7 @@ function projector(c, f, e, x0, y0, w, h) {
   var root = bodyPos(c, f, e, tb);
   if (!isFinite(root[0] + root[1] + root[2])) root = CAM.c0;
   if (CAM.mode === "planar") {
-    var s = Math.min(w / (2 * (1.7 * CAM.hr + v.half)), h / (2 * 1.45 * CAM.hu));
+    var s = Math.min(w / (2 * (1.7 * CAM.hr + v.half)), h / (2 * 1.7 * CAM.hu));
     var tr = v.follow ? dot(root, CAM.r) : v.mid[0], tu = dot(CAM.c0, CAM.u);
     return { s: s, target: add(add([0, 0, 0], CAM.r, tr), CAM.u, tu), cam: null, proj: function (p) {
       return [cx + s * (dot(p, CAM.r) - tr), cy - s * (dot(p, CAM.u) - tu), dot(p, CAM.f), s];
