@@ -195,6 +195,56 @@ fn config_file_is_used_and_flags_override_it() {
     std::fs::remove_dir_all(&d).ok();
 }
 
+/// Contact tasks train to the same bits on 1 and 2 threads: 300 envs are
+/// several chunks of the vectorised env (64 or 128 envs each), so the two
+/// threads step different worlds, and the contact rows' solver lanes stop by
+/// their own rule whatever the split.
+#[test]
+fn contact_tasks_train_to_the_same_bits_on_1_and_2_threads() {
+    let d = tmpdir("contact-threads");
+    for task in ["hopper", "ant"] {
+        let run = |threads: &str| {
+            let m = d.join(format!("{task}-{threads}.json"));
+            let out = horde(&[
+                "train",
+                "--task",
+                task,
+                "--num-envs",
+                "300",
+                "--num-steps",
+                "8",
+                "--total-steps",
+                "4800",
+                "--num-minibatches",
+                "4",
+                "--update-epochs",
+                "2",
+                "--eval-envs",
+                "4",
+                "--eval-steps",
+                "50",
+                "--threads",
+                threads,
+                "--quiet",
+                "--json",
+                m.to_str().unwrap(),
+            ]);
+            assert!(
+                out.status.success(),
+                "{task}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            deterministic_part(&m)
+        };
+        let one = run("1");
+        assert_eq!(one, run("2"), "{task}");
+        let v: serde_json::Value = serde_json::from_str(&one).unwrap();
+        assert_eq!(v["num_iterations"], 2, "{task}");
+        assert_eq!(v["config"]["task"], task);
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
 /// `horde train --task inverted_pendulum` runs end to end on today's PPO
 /// (continuous actions): a tiny budget, the eval sums the task's rewards up
 /// to its episode limit (the default eval_steps 0 is the task's limit).
