@@ -399,7 +399,9 @@ var CAM = (function () {
   var lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
   var c = clips.length ? decoded(clips[0]) : null;
   S.geoms.forEach(function (g) {
-    if (g.type === "plane" || g.rgba[3] <= 0 || !c) return;
+    if (g.type === "plane" || g.rgba[3] <= 0) return;
+    // A body's geoms need the first frame; the world's are where they are.
+    if (g.body !== null && g.body !== undefined && !c) return;
     var gp = geomPose(c, 0, 0, g);
     if (!gp) return;
     extentPoints(g, gp).forEach(function (e) {
