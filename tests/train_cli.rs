@@ -30,17 +30,23 @@ const SMALL: &[&str] = &[
     "60",
 ];
 
+/// `horde args`, which must succeed (the failure names the arguments and
+/// shows stdout and stderr).
+fn horde_ok(args: &[&str]) -> Output {
+    let out = horde(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn run_ok(extra: &[&str]) -> String {
     let mut args = SMALL.to_vec();
     args.extend_from_slice(extra);
-    let out = horde(&args);
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{args:?}: {stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
+    String::from_utf8_lossy(&horde_ok(&args).stdout).into_owned()
 }
 
 /// The metrics without the clock-dependent `timing` object.
@@ -106,31 +112,21 @@ fn save_eval_and_resume_match_the_uninterrupted_run() {
     ]);
     let out = run_ok(&["--stop-after", "2", "--save", ck.to_str().unwrap()]);
     assert!(out.contains("stopped after iteration 2 of 4"), "{out}");
-    let out = horde(&[
+    horde_ok(&[
         "train",
         "--resume",
         ck.to_str().unwrap(),
         "--json",
         resumed.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(deterministic_part(&full), deterministic_part(&resumed));
     // eval --load reproduces the final eval of the run that saved it.
-    let out = horde(&[
+    let out = horde_ok(&[
         "eval",
         "--load",
         d.join("final.st").to_str().unwrap(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&full).unwrap()).unwrap();
@@ -205,7 +201,7 @@ fn contact_tasks_train_to_the_same_bits_on_1_and_2_threads() {
     for task in ["hopper", "ant"] {
         let run = |threads: &str| {
             let m = d.join(format!("{task}-{threads}.json"));
-            let out = horde(&[
+            horde_ok(&[
                 "train",
                 "--task",
                 task,
@@ -229,11 +225,6 @@ fn contact_tasks_train_to_the_same_bits_on_1_and_2_threads() {
                 "--json",
                 m.to_str().unwrap(),
             ]);
-            assert!(
-                out.status.success(),
-                "{task}: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
             deterministic_part(&m)
         };
         let one = run("1");
@@ -252,7 +243,7 @@ fn contact_tasks_train_to_the_same_bits_on_1_and_2_threads() {
 fn train_runs_on_inverted_pendulum() {
     let d = tmpdir("ip");
     let m = d.join("m.json");
-    let out = horde(&[
+    horde_ok(&[
         "train",
         "--task",
         "inverted_pendulum",
@@ -271,12 +262,6 @@ fn train_runs_on_inverted_pendulum() {
         "--json",
         m.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
     assert_eq!(v["config"]["task"], "inverted_pendulum", "{v}");
     assert_eq!(v["config"]["eval_steps"], 0, "{v}");
@@ -305,7 +290,7 @@ fn every_preset_in_configs_trains() {
         let batch =
             file["num_envs"].as_integer().unwrap() * file["num_steps"].as_integer().unwrap();
         let m = d.join("m.json");
-        let out = horde(&[
+        horde_ok(&[
             "train",
             "--config",
             p.to_str().unwrap(),
@@ -319,12 +304,6 @@ fn every_preset_in_configs_trains() {
             "--json",
             m.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}: {}",
-            p.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&m).unwrap()).unwrap();
         for (k, want) in &file {
