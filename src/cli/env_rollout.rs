@@ -16,8 +16,7 @@ pub enum Policy {
 /// Roll out a policy until `--episodes` episodes have finished.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task name (known tasks: cartpole, inverted_pendulum,
-    /// inverted_double_pendulum, reacher).
+    /// Task name (an unknown name is refused with the list of known tasks).
     #[arg(long, default_value = "cartpole")]
     pub task: String,
     /// A task parameter, `name=value` (Gymnasium's keyword arguments, e.g.

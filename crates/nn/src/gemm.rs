@@ -10,12 +10,12 @@
 //! Why not a GEMM crate: these matrices are tiny (`k` of 5 or 64, `n` of 64,
 //! a few hundred rows) and the weights fit in L1. matrixmultiply packs both
 //! operands on every call and has no AVX-512 kernel; measured here on the PPO
-//! update, that packing was 13.5% of the time. The AVX-512 kernel below
-//! reads `B` in place, keeps a 6 x 64 tile of `C` in 24 registers, and
-//! applies the bias and `tanh` to the tile while it is in L1. Other CPUs run
-//! the same arithmetic through the compiler's vectoriser (AVX2 with FMA on
-//! x86-64, NEON FMA on aarch64) or an exact software FMA (baseline x86-64),
-//! bit for bit.
+//! update, that packing was 13.5% of the time. The kernel below reads `B`
+//! in place, keeps a tile of `C` in registers over all of `k` (6 x 64 with
+//! AVX-512, 6 x 16 with AVX2), and applies the bias and `tanh` to the tile
+//! while it is in L1. CPUs without AVX2 run the same arithmetic row by row
+//! through the compiler's vectoriser (NEON FMA on aarch64) or an exact
+//! software FMA (baseline x86-64), bit for bit.
 
 use crate::tanh::{tanh_with, MulAdd};
 
@@ -111,7 +111,8 @@ struct Product<'a> {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn gemm_avx2(p: Product<'_>, c: &mut [f32]) {
-    gemm_body::<crate::tanh::Hw>(p, c)
+    // SAFETY: AVX2 and FMA are enabled here; the caller checked the bounds.
+    unsafe { tiled::gemm::<tiled::Avx2, 2>(p, c) }
 }
 
 /// The portable version: row by row, one vectorisable pass over `j` per `p`.
@@ -140,92 +141,261 @@ fn gemm_body<M: MulAdd>(g: Product<'_>, c: &mut [f32]) {
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
+    use super::{tiled, Product};
+
+    /// See [`super::gemm`]; the caller has checked the bounds.
+    #[target_feature(enable = "avx512f,fma")]
+    pub(super) unsafe fn gemm(p: Product<'_>, c: &mut [f32]) {
+        // SAFETY: AVX-512F and FMA are enabled here; bounds checked by the caller.
+        unsafe { tiled::gemm::<tiled::Avx512, 4>(p, c) }
+    }
+}
+
+/// The register-tiled kernel, one body for AVX-512 (a 6 x 64 tile of `C` in
+/// 24 of its 32 registers) and AVX2 (a 6 x 16 tile in 12 of its 16): `B` is
+/// read in place, a tile's accumulators stay in registers over all of `k`,
+/// and the bias and `tanh` are applied while the tile is in L1.
+///
+/// Measured on the default cartpole run (2-core AMD EPYC, AVX2): the
+/// row-by-row [`gemm_body`], which loads and stores each row of `C` once per
+/// `p`, was 90% of the run's samples; see the README's wall-clock table for
+/// the run after this kernel.
+#[cfg(target_arch = "x86_64")]
+mod tiled {
     use super::{Init, Product};
     use crate::tanh::{tanh_with, Hw};
     use std::arch::x86_64::*;
 
     /// Rows per register tile.
     const MR: usize = 6;
-    /// Columns per register tile (four 16-lane vectors).
-    const NR: usize = 64;
 
-    /// See [`super::gemm`]; the caller has checked the bounds.
-    #[target_feature(enable = "avx512f,fma")]
-    pub(super) unsafe fn gemm(p: Product<'_>, c: &mut [f32]) {
-        let c = c.as_mut_ptr();
-        let mut j0 = 0;
-        while j0 < p.n {
-            let w = (p.n - j0).min(NR);
-            let nv = w.div_ceil(16);
-            let tail = w - (nv - 1) * 16;
-            let mask: __mmask16 = if tail == 16 {
+    /// One vector register of `f32` lanes and its masked loads and stores.
+    /// Every method is an intrinsic of the ISA; callers run with it enabled.
+    pub(super) trait Lanes: Copy {
+        /// Lanes per register.
+        const W: usize;
+        /// A lane mask.
+        type Mask: Copy;
+        /// The mask of lanes `0..n` (`1 <= n <= W`).
+        unsafe fn first(n: usize) -> Self::Mask;
+        unsafe fn zero() -> Self;
+        unsafe fn splat(x: f32) -> Self;
+        /// Loads all lanes.
+        unsafe fn loadu(p: *const f32) -> Self;
+        /// Stores all lanes.
+        unsafe fn storeu(p: *mut f32, v: Self);
+        /// Loads the masked lanes (the others are zero and not read).
+        unsafe fn load(m: Self::Mask, p: *const f32) -> Self;
+        /// Stores the masked lanes (the others are not written).
+        unsafe fn store(p: *mut f32, m: Self::Mask, v: Self);
+        /// `a * b + c`, rounded once.
+        unsafe fn fma(a: Self, b: Self, c: Self) -> Self;
+    }
+
+    #[derive(Clone, Copy)]
+    pub(super) struct Avx512(__m512);
+
+    impl Lanes for Avx512 {
+        const W: usize = 16;
+        type Mask = __mmask16;
+        #[inline(always)]
+        unsafe fn first(n: usize) -> __mmask16 {
+            if n >= 16 {
                 0xffff
             } else {
-                (1u16 << tail) - 1
-            };
-            // SAFETY (every arm): columns j0..j0 + w lie within the checked shape.
-            unsafe {
-                match nv {
-                    4 => panel::<4>(&p, c, j0, mask),
-                    3 => panel::<3>(&p, c, j0, mask),
-                    2 => panel::<2>(&p, c, j0, mask),
-                    _ => panel::<1>(&p, c, j0, mask),
-                }
+                (1u16 << n) - 1
             }
-            j0 += NR;
+        }
+        #[inline(always)]
+        unsafe fn zero() -> Self {
+            Self(unsafe { _mm512_setzero_ps() })
+        }
+        #[inline(always)]
+        unsafe fn splat(x: f32) -> Self {
+            Self(unsafe { _mm512_set1_ps(x) })
+        }
+        #[inline(always)]
+        unsafe fn loadu(p: *const f32) -> Self {
+            // SAFETY: the lanes are in bounds (caller).
+            Self(unsafe { _mm512_loadu_ps(p) })
+        }
+        #[inline(always)]
+        unsafe fn storeu(p: *mut f32, v: Self) {
+            // SAFETY: the lanes are in bounds (caller).
+            unsafe { _mm512_storeu_ps(p, v.0) }
+        }
+        #[inline(always)]
+        unsafe fn load(m: __mmask16, p: *const f32) -> Self {
+            // SAFETY: the masked lanes are in bounds (caller).
+            Self(unsafe { _mm512_maskz_loadu_ps(m, p) })
+        }
+        #[inline(always)]
+        unsafe fn store(p: *mut f32, m: __mmask16, v: Self) {
+            // SAFETY: the masked lanes are in bounds (caller).
+            unsafe { _mm512_mask_storeu_ps(p, m, v.0) }
+        }
+        #[inline(always)]
+        unsafe fn fma(a: Self, b: Self, c: Self) -> Self {
+            Self(unsafe { _mm512_fmadd_ps(a.0, b.0, c.0) })
         }
     }
 
-    /// Every row tile of the column panel `j0..j0 + 16 NV` (the last vector
-    /// masked by `last`).
+    #[derive(Clone, Copy)]
+    pub(super) struct Avx2(__m256);
+
+    impl Lanes for Avx2 {
+        const W: usize = 8;
+        type Mask = __m256i;
+        #[inline(always)]
+        unsafe fn first(n: usize) -> __m256i {
+            // Lane l is on when its sign bit is set: l < n.
+            unsafe {
+                let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), lanes)
+            }
+        }
+        #[inline(always)]
+        unsafe fn zero() -> Self {
+            Self(unsafe { _mm256_setzero_ps() })
+        }
+        #[inline(always)]
+        unsafe fn splat(x: f32) -> Self {
+            Self(unsafe { _mm256_set1_ps(x) })
+        }
+        #[inline(always)]
+        unsafe fn loadu(p: *const f32) -> Self {
+            // SAFETY: the lanes are in bounds (caller).
+            Self(unsafe { _mm256_loadu_ps(p) })
+        }
+        #[inline(always)]
+        unsafe fn storeu(p: *mut f32, v: Self) {
+            // SAFETY: the lanes are in bounds (caller).
+            unsafe { _mm256_storeu_ps(p, v.0) }
+        }
+        #[inline(always)]
+        unsafe fn load(m: __m256i, p: *const f32) -> Self {
+            // SAFETY: the masked lanes are in bounds (caller); masked-off
+            // lanes are not accessed.
+            Self(unsafe { _mm256_maskload_ps(p, m) })
+        }
+        #[inline(always)]
+        unsafe fn store(p: *mut f32, m: __m256i, v: Self) {
+            // SAFETY: as for `load`.
+            unsafe { _mm256_maskstore_ps(p, m, v.0) }
+        }
+        #[inline(always)]
+        unsafe fn fma(a: Self, b: Self, c: Self) -> Self {
+            Self(unsafe { _mm256_fmadd_ps(a.0, b.0, c.0) })
+        }
+    }
+
+    /// See [`super::gemm`]: column panels of `NVMAX` vectors, row tiles of
+    /// [`MR`]. The caller has checked the bounds and enabled `V`'s ISA.
     #[inline(always)]
-    unsafe fn panel<const NV: usize>(p: &Product<'_>, c: *mut f32, j0: usize, last: __mmask16) {
+    pub(super) unsafe fn gemm<V: Lanes, const NVMAX: usize>(p: Product<'_>, c: &mut [f32]) {
+        let c = c.as_mut_ptr();
+        let nr = NVMAX * V::W;
+        let mut j0 = 0;
+        while j0 < p.n {
+            let w = (p.n - j0).min(nr);
+            let nv = w.div_ceil(V::W);
+            let tail = w - (nv - 1) * V::W;
+            // SAFETY (every arm): columns j0..j0 + w lie within the checked shape.
+            unsafe {
+                match nv.min(NVMAX) {
+                    4 => panel::<V, 4>(&p, c, j0, tail),
+                    3 => panel::<V, 3>(&p, c, j0, tail),
+                    2 => panel::<V, 2>(&p, c, j0, tail),
+                    _ => panel::<V, 1>(&p, c, j0, tail),
+                }
+            }
+            j0 += nr;
+        }
+    }
+
+    /// Every row tile of the column panel `j0..j0 + W (NV - 1) + tail`.
+    #[inline(always)]
+    unsafe fn panel<V: Lanes, const NV: usize>(
+        p: &Product<'_>,
+        c: *mut f32,
+        j0: usize,
+        tail: usize,
+    ) {
+        if tail == V::W {
+            // SAFETY: as for `panel_of`.
+            unsafe { panel_of::<V, NV, false>(p, c, j0, tail) }
+        } else {
+            // SAFETY: as for `panel_of`.
+            unsafe { panel_of::<V, NV, true>(p, c, j0, tail) }
+        }
+    }
+
+    /// [`panel`], its last vector masked (to `tail` lanes) when `PART`.
+    #[inline(always)]
+    unsafe fn panel_of<V: Lanes, const NV: usize, const PART: bool>(
+        p: &Product<'_>,
+        c: *mut f32,
+        j0: usize,
+        tail: usize,
+    ) {
+        // SAFETY: the ISA of `V` is enabled (caller).
+        let last = unsafe { V::first(tail) };
+        let w = (NV - 1) * V::W + tail;
         let mut i0 = 0;
         while i0 < p.m {
             let mr = (p.m - i0).min(MR);
             // SAFETY (every arm): rows i0..i0 + mr lie within the checked shape.
             unsafe {
                 match mr {
-                    6 => tile::<6, NV>(p, c, i0, j0, last),
-                    5 => tile::<5, NV>(p, c, i0, j0, last),
-                    4 => tile::<4, NV>(p, c, i0, j0, last),
-                    3 => tile::<3, NV>(p, c, i0, j0, last),
-                    2 => tile::<2, NV>(p, c, i0, j0, last),
-                    _ => tile::<1, NV>(p, c, i0, j0, last),
+                    6 => tile::<V, 6, NV, PART>(p, c, i0, j0, last, w),
+                    5 => tile::<V, 5, NV, PART>(p, c, i0, j0, last, w),
+                    4 => tile::<V, 4, NV, PART>(p, c, i0, j0, last, w),
+                    3 => tile::<V, 3, NV, PART>(p, c, i0, j0, last, w),
+                    2 => tile::<V, 2, NV, PART>(p, c, i0, j0, last, w),
+                    _ => tile::<V, 1, NV, PART>(p, c, i0, j0, last, w),
                 }
             }
             i0 += mr;
         }
     }
 
-    /// Mask of vector `v` of `NV` (only the last one can be partial).
+    /// Loads vector `v` of `NV` at `p`: masked by `last` if it is the last
+    /// and `PART`, whole otherwise.
     #[inline(always)]
-    fn lane_mask<const NV: usize>(v: usize, last: __mmask16) -> __mmask16 {
-        if v + 1 == NV {
-            last
-        } else {
-            0xffff
+    unsafe fn load<V: Lanes, const NV: usize, const PART: bool>(
+        v: usize,
+        last: V::Mask,
+        p: *const f32,
+    ) -> V {
+        // SAFETY: the lanes read are in bounds (caller).
+        unsafe {
+            if PART && v + 1 == NV {
+                V::load(last, p)
+            } else {
+                V::loadu(p)
+            }
         }
     }
 
-    /// One `R x (16 NV)` tile of `C` at rows `i0..`, columns `j0..`.
+    /// One `R x w` tile of `C` at rows `i0..`, columns `j0..` (`NV` vectors,
+    /// the last masked by `last` when `PART`).
     #[inline(always)]
-    unsafe fn tile<const R: usize, const NV: usize>(
+    unsafe fn tile<V: Lanes, const R: usize, const NV: usize, const PART: bool>(
         g: &Product<'_>,
         c: *mut f32,
         i0: usize,
         j0: usize,
-        last: __mmask16,
+        last: V::Mask,
+        w: usize,
     ) {
         // SAFETY: the caller guarantees every touched index is in bounds;
         // masked lanes are neither read nor written.
         unsafe {
-            let mut acc = [[_mm512_setzero_ps(); NV]; R];
+            let mut acc = [[V::zero(); NV]; R];
             match g.init {
                 Init::Bias(bias) => {
                     for v in 0..NV {
-                        let m = lane_mask::<NV>(v, last);
-                        let bv = _mm512_maskz_loadu_ps(m, bias.as_ptr().add(j0 + 16 * v));
+                        let bv = load::<V, NV, PART>(v, last, bias.as_ptr().add(j0 + V::W * v));
                         for row in acc.iter_mut() {
                             row[v] = bv;
                         }
@@ -235,8 +405,7 @@ mod avx512 {
                     for (r, row) in acc.iter_mut().enumerate() {
                         let cp = c.add((i0 + r) * g.ldc + j0);
                         for (v, x) in row.iter_mut().enumerate() {
-                            let m = lane_mask::<NV>(v, last);
-                            *x = _mm512_maskz_loadu_ps(m, cp.add(16 * v));
+                            *x = load::<V, NV, PART>(v, last, cp.add(V::W * v));
                         }
                     }
                 }
@@ -245,15 +414,14 @@ mod avx512 {
             let mut ap = g.a.as_ptr().add(i0 * g.rsa);
             let mut bp = g.b.as_ptr().add(j0);
             for _ in 0..g.k {
-                let mut bv = [_mm512_setzero_ps(); NV];
+                let mut bv = [V::zero(); NV];
                 for (v, x) in bv.iter_mut().enumerate() {
-                    let m = lane_mask::<NV>(v, last);
-                    *x = _mm512_maskz_loadu_ps(m, bp.add(16 * v));
+                    *x = load::<V, NV, PART>(v, last, bp.add(V::W * v));
                 }
                 for (r, row) in acc.iter_mut().enumerate() {
-                    let av = _mm512_set1_ps(*ap.add(r * g.rsa));
+                    let av = V::splat(*ap.add(r * g.rsa));
                     for (x, &bvv) in row.iter_mut().zip(&bv) {
-                        *x = _mm512_fmadd_ps(av, bvv, *x);
+                        *x = V::fma(av, bvv, *x);
                     }
                 }
                 ap = ap.add(g.csa);
@@ -262,13 +430,16 @@ mod avx512 {
             for (r, row) in acc.iter().enumerate() {
                 let cp = c.add((i0 + r) * g.ldc + j0);
                 for (v, &x) in row.iter().enumerate() {
-                    _mm512_mask_storeu_ps(cp.add(16 * v), lane_mask::<NV>(v, last), x);
+                    if PART && v + 1 == NV {
+                        V::store(cp.add(V::W * v), last, x);
+                    } else {
+                        V::storeu(cp.add(V::W * v), x);
+                    }
                 }
             }
             // tanh once the whole tile is stored (and its registers free),
             // while it is in L1.
             if g.tanh {
-                let w = (NV - 1) * 16 + last.count_ones() as usize;
                 for r in 0..R {
                     let cp = c.add((i0 + r) * g.ldc + j0);
                     let crow = std::slice::from_raw_parts_mut(cp, w);
