@@ -744,6 +744,27 @@ fn seeds_runs_each_seed_as_train_does_and_summarises_the_band() {
     );
     assert!(again.contains(&paired), "{again}");
 
+    // `--from` redraws a stored report without training: the same table and
+    // the same curves, byte for byte.
+    let (curves2, svg2) = (d.join("c2.svg"), d.join("s2.svg"));
+    let a = ["seeds", "--from", s(&json), "--compare", s(&cmp), "--quiet"];
+    let mut a = a.to_vec();
+    a.extend(["--curve-plot", s(&curves2), "--plot", s(&svg2)]);
+    let redrawn = ok(&horde(&a));
+    assert!(out.starts_with(&redrawn), "{redrawn}\nvs\n{out}");
+    assert_eq!(std::fs::read_to_string(&curves2).unwrap(), curves);
+    assert_eq!(std::fs::read_to_string(&svg2).unwrap(), svg);
+    let err = failed(&horde(&[
+        "seeds",
+        "--from",
+        s(&json),
+        "--json",
+        s(&d.join("x.json")),
+    ]));
+    assert!(err.contains("--from") && err.contains("--json"), "{err}");
+    let err = failed(&horde(&["seeds", "--from", s(&d.join("missing.json"))]));
+    assert!(err.contains("missing.json"), "{err}");
+
     // Bad input is rejected before any training, naming what is wrong.
     let none = d.join("never.json");
     for (bad, what) in [

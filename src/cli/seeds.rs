@@ -35,6 +35,30 @@ pub struct Args {
     /// Print only the table (no progress on stderr).
     #[arg(long)]
     pub quiet: bool,
+    /// Train nothing: print the table of this `--json` report and draw its
+    /// `--plot` / `--curve-plot` (e.g. to redraw a stored band). The
+    /// training flags are not used.
+    #[arg(long, value_name = "REPORT.json", conflicts_with = "json")]
+    pub from: Option<PathBuf>,
+}
+
+/// Reads a `horde seeds --json` report.
+fn read_report(p: &std::path::Path) -> Result<SeedReport> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    SeedReport::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+}
+
+/// Writes the `--plot` and `--curve-plot` of `report`.
+fn draw(args: &Args, report: &SeedReport, compare: Option<&SeedReport>) -> Result<()> {
+    if let Some(path) = &args.plot {
+        let svg = report.svg(compare)?;
+        super::write_output(path, svg.as_bytes())?;
+    }
+    if let Some(path) = &args.curve_plot {
+        let svg = report.curve_svg(compare)?;
+        super::write_output(path, svg.as_bytes())?;
+    }
+    Ok(())
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -49,22 +73,18 @@ pub fn run(args: Args) -> Result<()> {
         &[
             ("--config", args.hyper.config.as_deref()),
             ("--compare", args.compare.as_deref()),
+            ("--from", args.from.as_deref()),
         ],
         &[],
     )?;
+    let compare = args.compare.as_deref().map(read_report).transpose()?;
+    if let Some(from) = &args.from {
+        let report = read_report(from)?;
+        outp!("{}", report.table());
+        return draw(&args, &report, compare.as_ref());
+    }
     let seeds = parse_seeds(&args.seeds).context("--seeds")?;
     let base = args.hyper.resolve()?;
-    let compare = match &args.compare {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            Some(
-                SeedReport::from_json(&text)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
-            )
-        }
-        None => None,
-    };
     let solve = horde_env::make(&base.task, &horde_env::EnvConfig::new(1))?.solve_threshold();
     // Under mpirun each rank trains its own seeds (the k-th seed on rank
     // k % ranks), each run on one process as `horde train --seed S` would;
@@ -147,13 +167,5 @@ pub fn run(args: Args) -> Result<()> {
         let text = serde_json::to_string_pretty(&report)? + "\n";
         super::write_output(path, text.as_bytes())?;
     }
-    if let Some(path) = &args.plot {
-        let svg = report.svg(compare.as_ref())?;
-        super::write_output(path, svg.as_bytes())?;
-    }
-    if let Some(path) = &args.curve_plot {
-        let svg = report.curve_svg(compare.as_ref())?;
-        super::write_output(path, svg.as_bytes())?;
-    }
-    Ok(())
+    draw(&args, &report, compare.as_ref())
 }

@@ -7,7 +7,9 @@
 //! system's band, e.g. the JAX/MJX reference's), and the learning curves
 //! over the seeds (median and quartiles per iteration).
 
-use crate::svg::{Annotation, Chart, PlotError, RefLine, Series, YAxis, PALETTE};
+use crate::svg::{
+    has_isolated_points, Annotation, Chart, PlotError, RefLine, Series, YAxis, PALETTE,
+};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -542,7 +544,9 @@ impl SeedReport {
                 pick(|v| v.1),
                 color,
             );
-            med.markers = false;
+            // Lone values (iterations on either side with no finished
+            // episode) would draw nothing as a line.
+            med.markers = has_isolated_points(&med.points);
             c.series.push(med);
             for (id, f) in [
                 ("q1", (|v: &(f64, f64, f64)| v.0) as fn(&_) -> f64),
@@ -550,7 +554,7 @@ impl SeedReport {
             ] {
                 // No legend entry: the subtitle says what dashed lines are.
                 let mut s = Series::new(&format!("{id}-{k}"), "", pick(f), color);
-                s.markers = false;
+                s.markers = has_isolated_points(&s.points);
                 s.dashed = true;
                 c.series.push(s);
             }
@@ -731,6 +735,42 @@ mod tests {
         for id in ["median-0", "q1-0", "q3-0", "median-1", "q1-1", "q3-1"] {
             assert!(curves.contains(&format!("data-series=\"{id}\"")), "{id}");
         }
+    }
+
+    #[test]
+    fn curves_with_lone_returns_get_markers() {
+        // Returns only every 50th iteration (no terminations, 20-step
+        // rollouts): a line through the gaps draws nothing, markers do.
+        let mut rows: Vec<SeedRow> = (0..3).map(|s| row(s, 100.0)).collect();
+        for r in &mut rows {
+            r.episode_return = (1..=200)
+                .map(|i| (i % 50 == 0).then_some(i as f64))
+                .collect();
+        }
+        let a = report("sparse", None, rows).unwrap();
+        let svg = a.curve_svg(None).unwrap();
+        let points = |id: &str| {
+            let g = svg
+                .split("<g class=\"markers\"")
+                .find(|g| g.starts_with(&format!(" data-series=\"{id}\"")));
+            g.map_or(0, |g| {
+                g.split("</g>")
+                    .next()
+                    .unwrap()
+                    .matches("class=\"point\"")
+                    .count()
+            })
+        };
+        assert_eq!(points("median-0"), 4, "{svg}");
+        assert_eq!(points("q1-0"), 4);
+        // Dense curves keep their lines alone.
+        let dense = report(
+            "dense",
+            None,
+            (0..3).map(|s| row(s, 100.0 + s as f64)).collect(),
+        );
+        let svg = dense.unwrap().curve_svg(None).unwrap();
+        assert!(!svg.contains("class=\"markers\""), "{svg}");
     }
 
     #[test]

@@ -837,6 +837,17 @@ pub fn tradeoff_chart(
     c.to_svg()
 }
 
+/// Whether a series has a finite point with no finite neighbour: a line
+/// through gaps draws nothing there, so such a series needs markers.
+pub(crate) fn has_isolated_points(points: &[(f64, f64)]) -> bool {
+    let finite = |i: usize| {
+        points
+            .get(i)
+            .is_some_and(|p| p.0.is_finite() && p.1.is_finite())
+    };
+    (0..points.len()).any(|i| finite(i) && !(i > 0 && finite(i - 1)) && !finite(i + 1))
+}
+
 /// The learning curve: mean training episode return per iteration, evaluation
 /// returns as markers, the final eval and solve threshold as reference lines.
 /// Carries a hidden cursor line (see the module docs).
@@ -863,7 +874,10 @@ pub fn learning_curve_chart(
             .collect(),
         PALETTE[0],
     );
-    train.markers = iterations.len() <= 60;
+    // An iteration in which no episode ended breaks the line (short rollouts
+    // without terminations, e.g. HalfCheetah at 20 steps per iteration, end
+    // episodes only every 50th iteration): such lone returns get markers.
+    train.markers = iterations.len() <= 60 || has_isolated_points(&train.points);
     c.series.push(train);
     if iterations.iter().any(|s| s.eval_return.is_some()) {
         let mut ev = Series::new(
@@ -1117,6 +1131,32 @@ mod tests {
         let xmax: f64 = area.attribute("data-x-max").unwrap().parse().unwrap();
         assert!(xmax > 9.0 && xmax < 9.5, "{xmax}");
         assert!(svg.contains("final eval 407.2"));
+        // Returns only every 50th iteration (no terminations, short
+        // rollouts): each is a marker, as the line has no segment to draw.
+        let sparse: Vec<IterationStats> = (1..=200)
+            .map(|i| IterationStats {
+                iteration: i,
+                env_steps: u64::from(i) * 1000,
+                episode_return_mean: (i % 50 == 0).then(|| f64::from(i)),
+                eval_return: None,
+                env_steps_per_sec: 1e4,
+                policy_loss: None,
+                value_loss: None,
+                entropy: None,
+                approx_kl: None,
+            })
+            .collect();
+        let svg3 = learning_curve_chart(&sparse, None, None).unwrap();
+        let d3 = doc(&svg3);
+        assert_eq!(markers(&d3, "episode_return"), 4);
+        // A dense curve over more than 60 iterations keeps its line alone.
+        let mut dense = sparse;
+        for s in &mut dense {
+            s.episode_return_mean = Some(f64::from(s.iteration));
+        }
+        let svg4 = learning_curve_chart(&dense, None, None).unwrap();
+        let d4 = doc(&svg4);
+        assert_eq!(markers(&d4, "episode_return"), 0);
     }
 
     #[test]
