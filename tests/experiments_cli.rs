@@ -752,6 +752,7 @@ fn seeds_runs_each_seed_as_train_does_and_summarises_the_band() {
     a.extend(["--curve-plot", s(&curves2), "--plot", s(&svg2)]);
     let redrawn = ok(&horde(&a));
     assert!(out.starts_with(&redrawn), "{redrawn}\nvs\n{out}");
+    assert!(redrawn.contains("other: median 22.5"), "{redrawn}");
     assert_eq!(std::fs::read_to_string(&curves2).unwrap(), curves);
     assert_eq!(std::fs::read_to_string(&svg2).unwrap(), svg);
     let err = failed(&horde(&[

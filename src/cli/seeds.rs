@@ -35,9 +35,9 @@ pub struct Args {
     /// Print only the table (no progress on stderr).
     #[arg(long)]
     pub quiet: bool,
-    /// Train nothing: print the table of this `--json` report and draw its
-    /// `--plot` / `--curve-plot` (e.g. to redraw a stored band). The
-    /// training flags are not used.
+    /// Train nothing: print the table of this `--json` report (and
+    /// `--compare`'s summary) and draw its `--plot` / `--curve-plot` (e.g. to
+    /// redraw a stored band). The training flags are not used.
     #[arg(long, value_name = "REPORT.json", conflicts_with = "json")]
     pub from: Option<PathBuf>,
 }
@@ -46,6 +46,18 @@ pub struct Args {
 fn read_report(p: &std::path::Path) -> Result<SeedReport> {
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
     SeedReport::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+}
+
+/// Prints the table of `report`, and `compare`'s summary with the paired
+/// line when there is one.
+fn print_report(report: &SeedReport, compare: Option<&SeedReport>) {
+    outp!("{}", report.table());
+    if let Some(c) = compare {
+        outln!("{}: {}", c.label, c.summary.line());
+        if let Some(p) = horde_lab::seed_band::Paired::of(report, c) {
+            outln!("{}", p.line(&c.label));
+        }
+    }
 }
 
 /// Writes the `--plot` and `--curve-plot` of `report`.
@@ -80,7 +92,7 @@ pub fn run(args: Args) -> Result<()> {
     let compare = args.compare.as_deref().map(read_report).transpose()?;
     if let Some(from) = &args.from {
         let report = read_report(from)?;
-        outp!("{}", report.table());
+        print_report(&report, compare.as_ref());
         return draw(&args, &report, compare.as_ref());
     }
     let seeds = parse_seeds(&args.seeds).context("--seeds")?;
@@ -150,13 +162,7 @@ pub fn run(args: Args) -> Result<()> {
     });
     let label = format!("horde {}", env!("CARGO_PKG_VERSION"));
     let report = SeedReport::new(&label, &base.task, solve, meta, rows)?;
-    outp!("{}", report.table());
-    if let Some(c) = &compare {
-        outln!("{}: {}", c.label, c.summary.line());
-        if let Some(p) = horde_lab::seed_band::Paired::of(&report, c) {
-            outln!("{}", p.line(&c.label));
-        }
-    }
+    print_report(&report, compare.as_ref());
     outln!(
         "({} on {device}, {threads} threads, {} envs, {} env steps per run)",
         base.task,

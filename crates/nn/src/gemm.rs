@@ -377,6 +377,24 @@ mod tiled {
         }
     }
 
+    /// Stores vector `v` of `NV` at `p`, masked as [`load`] reads it.
+    #[inline(always)]
+    unsafe fn store<V: Lanes, const NV: usize, const PART: bool>(
+        v: usize,
+        last: V::Mask,
+        p: *mut f32,
+        x: V,
+    ) {
+        // SAFETY: the lanes written are in bounds (caller).
+        unsafe {
+            if PART && v + 1 == NV {
+                V::store(p, last, x)
+            } else {
+                V::storeu(p, x)
+            }
+        }
+    }
+
     /// One `R x w` tile of `C` at rows `i0..`, columns `j0..` (`NV` vectors,
     /// the last masked by `last` when `PART`).
     #[inline(always)]
@@ -430,11 +448,7 @@ mod tiled {
             for (r, row) in acc.iter().enumerate() {
                 let cp = c.add((i0 + r) * g.ldc + j0);
                 for (v, &x) in row.iter().enumerate() {
-                    if PART && v + 1 == NV {
-                        V::store(cp.add(V::W * v), last, x);
-                    } else {
-                        V::storeu(cp.add(V::W * v), x);
-                    }
+                    store::<V, NV, PART>(v, last, cp.add(V::W * v), x);
                 }
             }
             // tanh once the whole tile is stored (and its registers free),
