@@ -90,9 +90,12 @@ class HordeVectorEnv(VectorEnv):
     Seeding: ``reset(seed=s)`` resets env ``i`` from horde's key
     ``Key::from_seed(s).fold_in(i)``; ``reset()`` after ``make_vec(seed=s)``
     (or after ``reset(seed=s)``) first repeats that seed's states, then
-    draws fresh ones from it. Episodes started by autoreset draw from each
-    env's own key. The same calls give the same arrays, bit for bit, for
-    any ``threads``.
+    draws fresh ones from it. ``reset(seed=[s0, s1, ...])`` gives env ``i``
+    its own seed (the state a one-env ``make_vec`` reset with ``seed=si``
+    starts in), and ``reset(options={"reset_mask": mask})`` resets only
+    the masked envs, as Gymnasium 1.1+ does. Episodes started by autoreset
+    draw from each env's own key. The same calls give the same arrays, bit
+    for bit, for any ``threads``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -170,16 +173,56 @@ class HordeVectorEnv(VectorEnv):
         self._env.set_state(env, np.asarray(qpos, np.float64).ravel().tolist(),
                             np.asarray(qvel, np.float64).ravel().tolist())
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        if seed is not None and not isinstance(seed, (int, np.integer)):
+    def reset(
+        self,
+        *,
+        seed: Union[int, "list[Optional[int]]", None] = None,
+        options: Optional[dict] = None,
+    ):
+        """Resets the envs (all of them, or those of ``options["reset_mask"]``).
+
+        ``seed``: ``None`` (fresh states, see the class's seeding notes), an
+        int ``s`` (env ``i`` from ``Key::from_seed(s).fold_in(i)``), or a
+        list of ``num_envs`` ints or ``None`` (env ``i`` starts as the one
+        env of ``make_vec(task, 1).reset(seed=seed[i])`` does; ``None``:
+        a fresh state). ``options={"reset_mask": mask}`` (Gymnasium 1.1's
+        partial reset, a bool array of shape ``(num_envs,)``, at least one
+        set): only those envs are reset; the others keep their worlds,
+        episodes, ``obs`` rows and last-step results. Returns ``(obs, {})``.
+        """
+        seeds = None
+        if seed is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
+            one = None if seed is None else int(seed)
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            one = None
+            seeds = []
+            for s in list(seed):
+                if s is None:
+                    seeds.append(None)
+                elif isinstance(s, (int, np.integer)) and not isinstance(s, bool):
+                    seeds.append(int(s))
+                else:
+                    raise TypeError(f"a seed list holds ints or None, got {type(s).__name__}")
+        else:
             raise TypeError(
-                "seed must be an int (horde seeds env i from the one key's fold_in(i)), "
-                f"got {type(seed).__name__}"
+                f"seed must be an int, a list of ints (or None), or None, got {type(seed).__name__}"
             )
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
         if options:
-            raise ValueError(f"horde envs take no reset options, got {sorted(options)}")
-        super().reset(seed=None if seed is None else int(seed))
-        self._env.reset(None if seed is None else int(seed))
+            raise ValueError(
+                f"horde envs take no reset options but reset_mask, got {sorted(options)}"
+            )
+        if mask is not None:
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
+                raise TypeError("options['reset_mask'] must be a numpy array of dtype bool")
+            if mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}"
+                )
+            mask = mask.tolist()
+        super().reset(seed=one)
+        self._env.reset(one, seeds, mask)
         return self._obs, {}
 
     def step(self, actions):

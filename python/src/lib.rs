@@ -373,22 +373,94 @@ impl VecEnv {
     /// from its `fold_in(i)`); without, the first reset after `make_vec`
     /// (or after a seeded reset) repeats that seed's, later ones draw fresh
     /// keys from it: the same calls give the same arrays.
-    #[pyo3(signature = (seed=None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<i64>) -> PyResult<()> {
+    ///
+    /// `seeds` (one entry per env, instead of `seed`): env `i` starts from
+    /// `seeds[i]` as the one env of a `make_vec(task, 1)` reset with that
+    /// seed would (key `Key::from_seed(seeds[i]).fold_in(0)`); a `None`
+    /// entry draws a fresh key as an unseeded reset does. `mask` (one bool
+    /// per env, Gymnasium's `reset_mask`): only those envs are reset, the
+    /// others keep everything; at least one must be set.
+    #[pyo3(signature = (seed=None, seeds=None, mask=None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        seed: Option<i64>,
+        seeds: Option<Vec<Option<i64>>>,
+        mask: Option<Vec<bool>>,
+    ) -> PyResult<()> {
         self.check_open()?;
-        let key = match seed {
-            Some(s) => {
-                self.seed = seed_of(s)?;
-                self.unseeded = 1;
-                reset_key(self.seed, 0)
+        let n = self.ended.len();
+        if seeds.is_none() && mask.is_none() {
+            let key = match seed {
+                Some(s) => {
+                    self.seed = seed_of(s)?;
+                    self.unseeded = 1;
+                    reset_key(self.seed, 0)
+                }
+                None => {
+                    let k = reset_key(self.seed, self.unseeded);
+                    self.unseeded += 1;
+                    k
+                }
+            };
+            py.detach(|| self.reset_with(key));
+            return Ok(());
+        }
+        if seed.is_some() && seeds.is_some() {
+            return Err(PyValueError::new_err("give seed or seeds, not both"));
+        }
+        if let Some(s) = &seeds {
+            if s.len() != n {
+                return Err(PyValueError::new_err(format!(
+                    "a seed list needs one seed per env: expected {n}, got {}",
+                    s.len()
+                )));
             }
-            None => {
-                let k = reset_key(self.seed, self.unseeded);
-                self.unseeded += 1;
-                k
+        }
+        if let Some(m) = &mask {
+            if m.len() != n {
+                return Err(PyValueError::new_err(format!(
+                    "reset_mask needs one bool per env: expected {n}, got {}",
+                    m.len()
+                )));
             }
-        };
-        py.detach(|| self.reset_with(key));
+            if !m.iter().any(|&b| b) {
+                return Err(PyValueError::new_err("reset_mask resets no env"));
+            }
+        }
+        // the key that an env without a seed of its own draws from
+        let mut base = None;
+        if let Some(s) = seed {
+            self.seed = seed_of(s)?;
+            self.unseeded = 1;
+            base = Some(reset_key(self.seed, 0));
+        }
+        let mut keys = vec![None; n];
+        for (i, k) in keys.iter_mut().enumerate() {
+            if mask.as_ref().is_some_and(|m| !m[i]) {
+                continue;
+            }
+            let own = seeds.as_ref().and_then(|s| s[i]);
+            *k = Some(match own {
+                Some(s) => Key::from_seed(seed_of(s)?).fold_in(0),
+                None => base
+                    .get_or_insert_with(|| {
+                        let k = reset_key(self.seed, self.unseeded);
+                        self.unseeded += 1;
+                        k
+                    })
+                    .fold_in(i as u64),
+            });
+        }
+        let env: &mut dyn BatchEnv = &mut **self.env.get_mut().expect("env mutex poisoned");
+        let pool = &self.pool;
+        py.detach(|| in_pool(pool, || env.reset_envs(&keys)))
+            .map_err(value_err)?;
+        for (e, k) in self.ended.iter_mut().zip(&keys) {
+            if k.is_some() {
+                *e = false;
+            }
+        }
         Ok(())
     }
 

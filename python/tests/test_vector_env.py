@@ -162,6 +162,63 @@ def test_reset_seeding_sequence():
     assert np.array_equal(big[:9], first)
 
 
+def test_reset_with_a_seed_per_env():
+    seeds = [11, 3, None, 11, 250]
+    env = horde.make_vec("hopper", 5)
+    obs = env.reset(seed=seeds)[0].copy()
+    for i, s in enumerate(seeds):
+        if s is not None:
+            one = horde.make_vec("hopper", 1).reset(seed=s)[0]
+            assert np.array_equal(obs[i], one[0]), i
+    assert np.array_equal(obs[0], obs[3])  # same seed, same state
+    assert not np.array_equal(obs[0], obs[1])
+    # the same calls give the same arrays
+    again = horde.make_vec("hopper", 5)
+    assert np.array_equal(again.reset(seed=seeds)[0], obs)
+    # a seed list with every seed equals a full reset per env
+    full = horde.make_vec("hopper", 5).reset(seed=[7, 8, 9, 10, 11])[0]
+    for i in range(5):
+        assert np.array_equal(full[i], horde.make_vec("hopper", 1).reset(seed=7 + i)[0][0])
+
+
+def test_reset_mask_resets_only_its_envs():
+    n, mask = 20, np.zeros(20, bool)
+    mask[[0, 5, 16, 19]] = True
+
+    def started():
+        env = horde.make_vec("half_cheetah", n, seed=2)
+        rng = np.random.default_rng(1)
+        for _ in range(15):
+            env.step(random_actions(env, rng))
+        return env
+
+    a, b = started(), started()
+    before = [x.copy() for x in b.step(np.zeros((n, 6), np.float32))[:4]]
+    a.step(np.zeros((n, 6), np.float32))
+    obs, infos = b.reset(seed=9, options={"reset_mask": mask})
+    assert infos == {}
+    keep = ~mask
+    assert np.array_equal(obs[keep], before[0][keep])
+    assert np.array_equal(b._reward[keep], before[1][keep])
+    assert not b._terminated[mask].any() and not b._truncated[mask].any()
+    assert (b._infos["episode"]["l"][mask] == 0).all()
+    # masked envs start as a full reset with the same seed starts them
+    full = horde.make_vec("half_cheetah", n).reset(seed=9)[0]
+    assert np.array_equal(obs[mask], full[mask])
+    # the others go on bit for bit
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        act = random_actions(a, rng)
+        oa, ra = a.step(act)[:2]
+        ob, rb = b.step(act)[:2]
+        assert np.array_equal(oa[keep], ob[keep]) and np.array_equal(ra[keep], rb[keep])
+    # an unseeded masked reset draws fresh states for those envs only
+    c = started()
+    o1 = c.reset(options={"reset_mask": mask})[0].copy()
+    d = started()
+    assert np.array_equal(d.reset(options={"reset_mask": mask})[0], o1)
+
+
 def test_zero_copy_views_and_no_allocation_per_step():
     env = horde.make_vec("cartpole", 4096)
     obs, _ = env.reset(seed=0)
@@ -240,9 +297,23 @@ def test_errors_are_python_exceptions_with_hordes_message():
     with pytest.raises(ValueError):
         env.step([["a"]] * 4)
     with pytest.raises(TypeError, match="seed must be an int"):
-        env.reset(seed=[1, 2, 3, 4])
+        env.reset(seed="7")
+    with pytest.raises(TypeError, match="ints or None"):
+        env.reset(seed=[1, 2, 3.5, 4])
+    with pytest.raises(ValueError, match="one seed per env: expected 4, got 3"):
+        env.reset(seed=[1, 2, 3])
+    with pytest.raises(ValueError, match="seed must be >= 0"):
+        env.reset(seed=[1, 2, -3, 4])
     with pytest.raises(ValueError, match="options"):
-        env.reset(options={"reset_mask": np.ones(4, bool)})
+        env.reset(options={"reset_mask": np.ones(4, bool), "other": 1})
+    with pytest.raises(TypeError, match="dtype bool"):
+        env.reset(options={"reset_mask": np.ones(4)})
+    with pytest.raises(TypeError, match="dtype bool"):
+        env.reset(options={"reset_mask": [True] * 4})
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
+        env.reset(options={"reset_mask": np.ones(5, bool)})
+    with pytest.raises(ValueError, match="resets no env"):
+        env.reset(options={"reset_mask": np.zeros(4, bool)})
     env.step(np.zeros((4, 1)))  # still usable after the errors
     env.close()
     with pytest.raises(ValueError, match="closed"):

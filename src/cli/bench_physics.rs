@@ -9,7 +9,7 @@ use horde_physics::{
     simd, step_batch_with, Block, Data, F32x16, F64x8, JointType, Mask, Model, Real,
 };
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 /// Float precision of the engine.
@@ -75,7 +75,7 @@ pub struct Row {
     /// Worlds that diverged.
     pub diverged: usize,
     /// constraint solver statistics per world and step, measured over the
-    /// warm-up steps (all zero for a model without constraint rows)
+    /// timed steps (all zero for a model without constraint rows)
     pub solver: SolverStats,
 }
 
@@ -119,6 +119,39 @@ pub struct Report {
     pub controls: String,
     /// One row per size.
     pub rows: Vec<Row>,
+}
+
+/// One block's solver statistics over the timed steps, in a cache line of
+/// its own: sums of the lanes' iterations, of the rows present in each
+/// lane, of the rows present in some lane, of the block's most iterations,
+/// of the lanes and of the steps; and a lane's most iterations in a step.
+#[derive(Default)]
+#[repr(align(64))]
+struct BlockStats {
+    sums: [AtomicU64; 6],
+    max: AtomicU64,
+}
+
+impl BlockStats {
+    /// Adds one step's figures (only the thread stepping the block calls it).
+    fn add(&self, v: [u64; 6], mx: u64) {
+        for (a, x) in self.sums.iter().zip(v) {
+            a.store(a.load(Ordering::Relaxed) + x, Ordering::Relaxed);
+        }
+        if mx > self.max.load(Ordering::Relaxed) {
+            self.max.store(mx, Ordering::Relaxed);
+        }
+    }
+
+    fn get(&self) -> [u64; 6] {
+        std::array::from_fn(|k| self.sums[k].load(Ordering::Relaxed))
+    }
+}
+
+/// The model's possible constraint rows (joint rows and every contact
+/// slot's rows).
+fn m_rows<R: Real>(d: &Data<R>) -> usize {
+    d.blocks.first().map_or(0, |b| b.efc.present.len())
 }
 
 /// Steps of random controls generated per world (before timing) and cycled.
@@ -240,73 +273,72 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         let t = s % period;
         b.ctrl.copy_from_slice(&table[bi][t * nu..(t + 1) * nu]);
     };
-    // solver statistics over the warm-up (kept out of the timed run)
-    let (it_sum, it_max, rows_sum, samples) = (
-        AtomicU64::new(0),
-        AtomicU32::new(0),
-        AtomicU64::new(0),
-        AtomicU64::new(0),
-    );
-    let (block_rows_sum, block_it_sum, block_samples) =
-        (AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0));
-    let rows_possible = AtomicU64::new(0);
+    if args.warmup > 0 {
+        step_batch_with(m, &mut d, args.warmup, &ctrl);
+    }
+    // solver statistics of the timed steps, gathered as they run (each
+    // block in its own cache line; a block is stepped by one thread at a
+    // time, so plain loads and stores suffice); a model without rows has
+    // none to gather and runs the bare `ctrl`
+    let rows_possible = m_rows(&d);
+    let stats: Vec<BlockStats> = (0..nblock).map(|_| BlockStats::default()).collect();
     let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
         if s > 0 {
             let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
+            let live = if lanes >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << lanes) - 1
+            };
             let mut sum = 0u64;
             let mut mx = 0u32;
             for &k in &b.solver.niter[..lanes] {
                 sum += k as u64;
                 mx = mx.max(k);
             }
-            let live = if lanes >= 64 {
-                u64::MAX
-            } else {
-                (1u64 << lanes) - 1
-            };
-            let rows: u64 = b
-                .efc
-                .present
-                .iter()
-                .map(|&p| (p.bits() & live).count_ones() as u64)
-                .sum();
-            let block_rows = b
-                .efc
-                .present
-                .iter()
-                .filter(|&&p| p.bits() & live != 0)
-                .count() as u64;
-            rows_possible.store(b.efc.present.len() as u64, Ordering::Relaxed);
-            block_rows_sum.fetch_add(block_rows, Ordering::Relaxed);
-            block_it_sum.fetch_add(mx as u64, Ordering::Relaxed);
-            block_samples.fetch_add(1, Ordering::Relaxed);
-            it_sum.fetch_add(sum, Ordering::Relaxed);
-            it_max.fetch_max(mx, Ordering::Relaxed);
-            rows_sum.fetch_add(rows, Ordering::Relaxed);
-            samples.fetch_add(lanes as u64, Ordering::Relaxed);
+            let (mut rows, mut block_rows) = (0u64, 0u64);
+            for p in &b.efc.present {
+                let on = p.bits() & live;
+                rows += on.count_ones() as u64;
+                block_rows += (on != 0) as u64;
+            }
+            stats[bi].add(
+                [sum, rows, block_rows, mx as u64, lanes as u64, 1],
+                mx as u64,
+            );
         }
         ctrl(bi, s, b);
     };
-    if args.warmup > 0 {
-        step_batch_with(m, &mut d, args.warmup, &ctrl_stats);
-    }
-    let ns = samples.load(Ordering::Relaxed).max(1) as f64;
-    let nb = block_samples.load(Ordering::Relaxed).max(1) as f64;
-    let solver = SolverStats {
-        iterations_mean: it_sum.load(Ordering::Relaxed) as f64 / ns,
-        iterations_max: it_max.load(Ordering::Relaxed),
-        rows_mean: rows_sum.load(Ordering::Relaxed) as f64 / ns,
-        block_rows_mean: block_rows_sum.load(Ordering::Relaxed) as f64 / nb,
-        block_iterations_mean: block_it_sum.load(Ordering::Relaxed) as f64 / nb,
-        rows_possible: rows_possible.load(Ordering::Relaxed) as usize,
-    };
     let c0 = process_cpu_seconds();
     let t0 = Instant::now();
-    let rep = step_batch_with(m, &mut d, args.steps, &ctrl);
+    let rep = if rows_possible > 0 {
+        step_batch_with(m, &mut d, args.steps, &ctrl_stats)
+    } else {
+        step_batch_with(m, &mut d, args.steps, &ctrl)
+    };
     let seconds = t0.elapsed().as_secs_f64();
     let cpu = match (c0, process_cpu_seconds()) {
         (Some(a), Some(b)) if b > a => Some(b - a),
         _ => None,
+    };
+    let t = stats.iter().fold([0u64; 7], |mut t, b| {
+        let v = b.get();
+        for k in 0..6 {
+            t[k] += v[k];
+        }
+        t[6] = t[6].max(b.max.load(Ordering::Relaxed));
+        t
+    });
+    let [it_sum, rows_sum, block_rows_sum, block_it_sum, samples, block_samples, it_max] = t;
+    let ns = samples.max(1) as f64;
+    let nb = block_samples.max(1) as f64;
+    let solver = SolverStats {
+        iterations_mean: it_sum as f64 / ns,
+        iterations_max: it_max as u32,
+        rows_mean: rows_sum as f64 / ns,
+        block_rows_mean: block_rows_sum as f64 / nb,
+        block_iterations_mean: block_it_sum as f64 / nb,
+        rows_possible,
     };
     let total = (n * args.steps) as f64;
     Ok(Row {

@@ -202,6 +202,15 @@ pub trait BatchEnv: Send {
     /// (counting from 0 here) from `key.fold_in(i).fold_in(e)` unless the step
     /// that starts it names a reset key. Also clears the diverged count.
     fn reset(&mut self, key: Key);
+    /// Resets the envs `i` with `keys[i] = Some(k)`, each as [`BatchEnv::reset`]
+    /// would with `k` as env `i`'s own key (its first episode from `k`, so
+    /// `reset(key)` is `reset_envs` with `key.fold_in(i)` for every env),
+    /// and touches nothing of the others: their worlds, warm starts,
+    /// episodes, keys, observations and last-step results stay as they
+    /// were (Gymnasium's `reset(options={"reset_mask": ...})`). The
+    /// diverged count is kept. An error if `keys` is not `num_envs` long
+    /// (nothing changes then).
+    fn reset_envs(&mut self, keys: &[Option<Key>]) -> Result<(), EnvError>;
     /// Current observations `[num_envs * obs_dim]`.
     fn obs(&self) -> &[f32];
     /// Views of what the last step wrote (after a [`BatchEnv::reset`]: the

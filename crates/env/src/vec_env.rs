@@ -613,10 +613,21 @@ impl<T: Task, R: Real> Kernel for StepChunk<'_, T, R> {
     }
 }
 
-/// Resets every env of one chunk: keys, episodes, worlds, obs.
+/// Which envs a reset restarts, and from which keys.
+#[derive(Clone, Copy)]
+enum ResetKeys<'a> {
+    /// every env: env `e`'s key is `root.fold_in(key_env0 + e)`
+    All(Key),
+    /// the envs `e` with `keys[e]` set, each with that key as its own; the
+    /// others keep everything (world, warm start, episode, key, obs, the
+    /// last step's results)
+    Some(&'a [Option<Key>]),
+}
+
+/// Resets the envs of one chunk that `keys` names: keys, episodes, worlds, obs.
 struct ResetChunk<'a, T: Task, R: Real> {
     chunk: Chunk<'a, T, R>,
-    root: Key,
+    keys: ResetKeys<'a>,
 }
 
 impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
@@ -632,13 +643,29 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
         let nblocks = c.nblocks();
         let sc = c.scratch;
         let b = &mut sc.block;
-        sc.diverged = 0;
+        let key_of = |li: usize| match self.keys {
+            ResetKeys::All(root) => Some(env_key(root, c.key_env0 + c.first_env + li)),
+            ResetKeys::Some(keys) => keys.get(c.first_env + li).copied().flatten(),
+        };
+        if let ResetKeys::All(_) = self.keys {
+            sc.diverged = 0;
+        }
         for bi in 0..nblocks {
             let li0 = bi * lanes;
+            let on = (0..lanes).fold(0u64, |m, l| m | ((key_of(li0 + l).is_some() as u64) << l));
+            if on == 0 {
+                continue;
+            }
+            let all = on == (u64::MAX >> (64 - lanes));
+            if !all {
+                // the lanes that stay: their state as stored
+                load(b, c.qpos, c.qvel, c.warm, c.slots, bi);
+            }
             for l in 0..lanes {
                 let li = li0 + l;
+                let Some(key) = key_of(li) else { continue };
                 let slot = &mut c.slots[li];
-                slot.key = env_key(self.root, c.key_env0 + c.first_env + li);
+                slot.key = key;
                 slot.ep = EpisodeState::default();
                 task.reset(
                     c.model,
@@ -658,15 +685,25 @@ impl<T: Task, R: Real> Kernel for ResetChunk<'_, T, R> {
                 horde_physics::forward(c.model, b);
             }
             task.observe(b, &mut sc.obs);
-            task.keep(b, &mut c.kept[bi * kd..bi * kd + T::PRE_DIM]);
-            for l in 0..lanes {
+            let kept = &mut c.kept[bi * kd..bi * kd + T::PRE_DIM];
+            if all {
+                task.keep(b, kept);
+            } else {
+                sc.pre.copy_from_slice(kept);
+                task.keep(b, kept);
+                let m = <R::Mask as Mask>::from_bits(on);
+                for (k, &old) in kept.iter_mut().zip(&sc.pre) {
+                    *k = R::blend(m, *k, old);
+                }
+            }
+            for l in (0..lanes).filter(|l| (on >> l) & 1 == 1) {
                 let li = li0 + l;
                 for k in 0..od {
                     c.obs[li * od + k] = to_f32(sc.obs[k].lane(l));
                 }
+                let range = li * od..(li + 1) * od;
+                c.final_obs[range.clone()].copy_from_slice(&c.obs[range]);
             }
-            let range = li0 * od..(li0 + lanes) * od;
-            c.final_obs[range.clone()].copy_from_slice(&c.obs[range]);
             store(b, c.qpos, c.qvel, c.warm, c.slots, bi);
         }
     }
@@ -723,8 +760,28 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
 
     fn reset(&mut self, key: Key) {
         self.for_chunks(&[], None, |chunk| {
-            simd::dispatch(ResetChunk { chunk, root: key })
+            simd::dispatch(ResetChunk {
+                chunk,
+                keys: ResetKeys::All(key),
+            })
         });
+    }
+
+    fn reset_envs(&mut self, keys: &[Option<Key>]) -> Result<(), EnvError> {
+        if keys.len() != self.num_envs {
+            return Err(EnvError::BadState(format!(
+                "reset_envs takes one entry per env: expected {}, got {}",
+                self.num_envs,
+                keys.len()
+            )));
+        }
+        self.for_chunks(&[], None, |chunk| {
+            simd::dispatch(ResetChunk {
+                chunk,
+                keys: ResetKeys::Some(keys),
+            })
+        });
+        Ok(())
     }
 
     fn obs(&self) -> &[f32] {

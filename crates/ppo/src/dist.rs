@@ -522,6 +522,19 @@ impl BatchEnv for DistEnv {
             panic!("rank {}: {e}", self.comm.rank());
         }
     }
+    /// Collective, like [`BatchEnv::reset`].
+    fn reset_envs(&mut self, keys: &[Option<Key>]) -> Result<(), EnvError> {
+        if keys.len() != self.num_envs {
+            return Err(EnvError::BadState(format!(
+                "reset_envs takes one entry per env: expected {}, got {}",
+                self.num_envs,
+                keys.len()
+            )));
+        }
+        let b = self.local_block();
+        self.local.reset_envs(&keys[b.start..b.end])?;
+        self.gather()
+    }
     fn obs(&self) -> &[f32] {
         &self.obs
     }
