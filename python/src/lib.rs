@@ -298,6 +298,24 @@ impl VecEnv {
         Ok(())
     }
 
+    /// The key of the next reset: with `seed`, that seed's own (and later
+    /// unseeded resets draw from it); without, a fresh key from the last
+    /// seed (the first after `make_vec` repeats its seed's).
+    fn draw_key(&mut self, seed: Option<i64>) -> PyResult<Key> {
+        Ok(match seed {
+            Some(s) => {
+                self.seed = seed_of(s)?;
+                self.unseeded = 1;
+                reset_key(self.seed, 0)
+            }
+            None => {
+                let k = reset_key(self.seed, self.unseeded);
+                self.unseeded += 1;
+                k
+            }
+        })
+    }
+
     fn reset_with(&mut self, key: Key) {
         let env = &mut **self.env.get_mut().expect("env mutex poisoned");
         in_pool(&self.pool, || env.reset(key));
@@ -391,18 +409,7 @@ impl VecEnv {
         self.check_open()?;
         let n = self.ended.len();
         if seeds.is_none() && mask.is_none() {
-            let key = match seed {
-                Some(s) => {
-                    self.seed = seed_of(s)?;
-                    self.unseeded = 1;
-                    reset_key(self.seed, 0)
-                }
-                None => {
-                    let k = reset_key(self.seed, self.unseeded);
-                    self.unseeded += 1;
-                    k
-                }
-            };
+            let key = self.draw_key(seed)?;
             py.detach(|| self.reset_with(key));
             return Ok(());
         }
@@ -428,13 +435,9 @@ impl VecEnv {
                 return Err(PyValueError::new_err("reset_mask resets no env"));
             }
         }
-        // the key that an env without a seed of its own draws from
-        let mut base = None;
-        if let Some(s) = seed {
-            self.seed = seed_of(s)?;
-            self.unseeded = 1;
-            base = Some(reset_key(self.seed, 0));
-        }
+        // the key that an env without a seed of its own draws from (an
+        // unseeded one drawn only if some env needs it)
+        let mut base = seed.map(|s| self.draw_key(Some(s))).transpose()?;
         let mut keys = vec![None; n];
         for (i, k) in keys.iter_mut().enumerate() {
             if mask.as_ref().is_some_and(|m| !m[i]) {
@@ -443,13 +446,11 @@ impl VecEnv {
             let own = seeds.as_ref().and_then(|s| s[i]);
             *k = Some(match own {
                 Some(s) => Key::from_seed(seed_of(s)?).fold_in(0),
-                None => base
-                    .get_or_insert_with(|| {
-                        let k = reset_key(self.seed, self.unseeded);
-                        self.unseeded += 1;
-                        k
-                    })
-                    .fold_in(i as u64),
+                None => match base {
+                    Some(k) => k,
+                    None => *base.insert(self.draw_key(None)?),
+                }
+                .fold_in(i as u64),
             });
         }
         let env: &mut dyn BatchEnv = &mut **self.env.get_mut().expect("env mutex poisoned");

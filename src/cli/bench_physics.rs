@@ -148,12 +148,6 @@ impl BlockStats {
     }
 }
 
-/// The model's possible constraint rows (joint rows and every contact
-/// slot's rows).
-fn m_rows<R: Real>(d: &Data<R>) -> usize {
-    d.blocks.first().map_or(0, |b| b.efc.present.len())
-}
-
 /// Steps of random controls generated per world (before timing) and cycled.
 const CTRL_PERIOD: usize = 64;
 
@@ -280,7 +274,7 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
     // block in its own cache line; a block is stepped by one thread at a
     // time, so plain loads and stores suffice); a model without rows has
     // none to gather and runs the bare `ctrl`
-    let rows_possible = m_rows(&d);
+    let rows_possible = d.consts.rows.len();
     let stats: Vec<BlockStats> = (0..nblock).map(|_| BlockStats::default()).collect();
     let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
         if s > 0 {

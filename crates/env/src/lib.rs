@@ -117,6 +117,14 @@ pub enum EnvError {
         #[source]
         source: horde_mjcf::MjcfError,
     },
+    /// The key list of [`BatchEnv::reset_envs`] has the wrong length.
+    #[error("reset_envs takes one entry per env: expected {expected}, got {got}")]
+    ResetLen {
+        /// num_envs
+        expected: usize,
+        /// the length given
+        got: usize,
+    },
     /// The compiled model does not fit the task (wrong sizes).
     #[error("task {task}: model does not fit the task: {msg}")]
     ModelMismatch {

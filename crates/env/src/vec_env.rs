@@ -769,11 +769,10 @@ impl<T: Task, R: Real> BatchEnv for VecEnv<T, R> {
 
     fn reset_envs(&mut self, keys: &[Option<Key>]) -> Result<(), EnvError> {
         if keys.len() != self.num_envs {
-            return Err(EnvError::BadState(format!(
-                "reset_envs takes one entry per env: expected {}, got {}",
-                self.num_envs,
-                keys.len()
-            )));
+            return Err(EnvError::ResetLen {
+                expected: self.num_envs,
+                got: keys.len(),
+            });
         }
         self.for_chunks(&[], None, |chunk| {
             simd::dispatch(ResetChunk {

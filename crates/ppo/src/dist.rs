@@ -525,11 +525,10 @@ impl BatchEnv for DistEnv {
     /// Collective, like [`BatchEnv::reset`].
     fn reset_envs(&mut self, keys: &[Option<Key>]) -> Result<(), EnvError> {
         if keys.len() != self.num_envs {
-            return Err(EnvError::BadState(format!(
-                "reset_envs takes one entry per env: expected {}, got {}",
-                self.num_envs,
-                keys.len()
-            )));
+            return Err(EnvError::ResetLen {
+                expected: self.num_envs,
+                got: keys.len(),
+            });
         }
         let b = self.local_block();
         self.local.reset_envs(&keys[b.start..b.end])?;
