@@ -4,7 +4,7 @@ use rayon::prelude::*;
 
 use crate::data::{Block, Data};
 use crate::model::Model;
-use crate::real::Real;
+use crate::real::{Mask, Real};
 use crate::simd::{dispatch, Kernel};
 
 /// Blocks per rayon task. Fixed (independent of the thread count); results
@@ -23,6 +23,7 @@ pub struct StepReport {
 
 struct ChunkKernel<'a, R: Real, F> {
     blocks: &'a mut [Block<R>],
+    solve: Option<&'a mut Block<R>>,
     first_block: usize,
     nsteps: usize,
     ctrl: &'a F,
@@ -33,11 +34,44 @@ impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<
 
     #[inline(always)]
     fn run(self) {
-        // chunk-major: each block runs all its steps while it is in cache
-        for (k, b) in self.blocks.iter_mut().enumerate() {
-            for s in 0..self.nsteps {
-                (self.ctrl)(self.first_block + k, s, b);
-                crate::forward::step_block(b);
+        match self.solve {
+            // a model with rows: step-major over the chunk, so that the
+            // worlds with rows share the solver's blocks, until a step in
+            // which they fill as many blocks as the chunk has (packing
+            // cannot pay: contacts everywhere, say); the rest of the call
+            // runs chunk-major. The same bits either way.
+            Some(sc) => {
+                let mut s = 0;
+                while s < self.nsteps {
+                    for (k, b) in self.blocks.iter_mut().enumerate() {
+                        (self.ctrl)(self.first_block + k, s, b);
+                    }
+                    crate::forward::step_group(self.blocks, Some(&mut *sc));
+                    s += 1;
+                    let lanes: u32 = self
+                        .blocks
+                        .iter()
+                        .map(|b| b.efc.any.bits().count_ones())
+                        .sum();
+                    if (lanes as usize).div_ceil(R::LANES) >= self.blocks.len() {
+                        break;
+                    }
+                }
+                for (k, b) in self.blocks.iter_mut().enumerate() {
+                    for s in s..self.nsteps {
+                        (self.ctrl)(self.first_block + k, s, b);
+                        crate::forward::step_block(b);
+                    }
+                }
+            }
+            // chunk-major: each block runs all its steps while it is in cache
+            None => {
+                for (k, b) in self.blocks.iter_mut().enumerate() {
+                    for s in 0..self.nsteps {
+                        (self.ctrl)(self.first_block + k, s, b);
+                        crate::forward::step_block(b);
+                    }
+                }
             }
         }
     }
@@ -45,9 +79,12 @@ impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<
 
 /// Steps every world `nsteps` times with rayon, in fixed chunks of
 /// [`CHUNK_BLOCKS`] blocks, compiled for the best instruction set
-/// ([`crate::simd::dispatch`]); `ctrl` is left as it is. Bitwise identical
-/// results for any thread count and instruction set. Returns the worlds
-/// that diverged.
+/// ([`crate::simd::dispatch`]); `ctrl` is left as it is. In a model with
+/// constraint rows, a chunk's worlds that have rows are packed into the
+/// chunk's scratch block ([`Data::solve`]) for the solver while that
+/// saves blocks ([`crate::forward::constraint_group`]). Bitwise identical
+/// results for any thread count, instruction set and packing. Returns the
+/// worlds that diverged.
 pub fn step_batch<R: Real>(m: &Model, d: &mut Data<R>, nsteps: usize) -> StepReport {
     step_batch_with(m, d, nsteps, &|_, _, _: &mut Block<R>| {})
 }
@@ -67,17 +104,35 @@ where
 {
     debug_assert!(m.nv == d.consts.nv && m.nbody == d.consts.nbody);
     let before: Vec<u64> = d.blocks.iter().map(|b| b.diverged_mask()).collect();
-    d.blocks
-        .par_chunks_mut(CHUNK_BLOCKS)
-        .enumerate()
-        .for_each(|(ci, blocks)| {
-            dispatch(ChunkKernel {
-                blocks,
-                first_block: ci * CHUNK_BLOCKS,
-                nsteps,
-                ctrl,
-            })
-        });
+    let nchunk = d.blocks.len().div_ceil(CHUNK_BLOCKS);
+    if d.solve.len() == nchunk {
+        d.blocks
+            .par_chunks_mut(CHUNK_BLOCKS)
+            .zip(d.solve.par_iter_mut())
+            .enumerate()
+            .for_each(|(ci, (blocks, sc))| {
+                dispatch(ChunkKernel {
+                    blocks,
+                    solve: Some(sc),
+                    first_block: ci * CHUNK_BLOCKS,
+                    nsteps,
+                    ctrl,
+                })
+            });
+    } else {
+        d.blocks
+            .par_chunks_mut(CHUNK_BLOCKS)
+            .enumerate()
+            .for_each(|(ci, blocks)| {
+                dispatch(ChunkKernel {
+                    blocks,
+                    solve: None,
+                    first_block: ci * CHUNK_BLOCKS,
+                    nsteps,
+                    ctrl,
+                })
+            });
+    }
     let mut rep = StepReport::default();
     for (bi, b) in d.blocks.iter().enumerate() {
         let new = b.diverged_mask() & !before[bi];

@@ -69,8 +69,12 @@ impl MulAssign for Counted {
 }
 
 impl Real for Counted {
-    fn step_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
-        crate::forward::step_block_baseline(b)
+    fn step_group_isa(
+        bs: &mut [crate::data::Block<Self>],
+        sc: Option<&mut crate::data::Block<Self>>,
+        _isa: crate::simd::Isa,
+    ) {
+        crate::forward::step_group_baseline(bs, sc)
     }
     fn forward_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
         crate::forward::forward_block_baseline(b)

@@ -246,6 +246,10 @@ pub struct Data<R: Real> {
     pub blocks: Vec<Block<R>>,
     /// the model's constants in `R` (shared with every block)
     pub consts: Arc<Consts<R>>,
+    /// per chunk of [`crate::CHUNK_BLOCKS`] blocks, the scratch block into
+    /// which [`crate::step_batch`] packs the chunk's worlds that have
+    /// constraint rows for the solver (none for a model without rows)
+    pub solve: Vec<Block<R>>,
 }
 // endregion
 
@@ -290,10 +294,17 @@ impl<R: Real> Data<R> {
         let consts = Arc::new(Consts::new(m));
         let nblock = nworld.div_ceil(R::LANES);
         let blocks = (0..nblock).map(|_| Block::new(consts.clone())).collect();
+        let nsolve = if consts.rows.is_empty() || nblock < 2 {
+            0
+        } else {
+            nblock.div_ceil(crate::CHUNK_BLOCKS)
+        };
+        let solve = (0..nsolve).map(|_| Block::new(consts.clone())).collect();
         Ok(Data {
             nworld,
             blocks,
             consts,
+            solve,
         })
     }
 

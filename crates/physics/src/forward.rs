@@ -2,6 +2,8 @@
 //! `mj_forward` groups its stages: position, velocity, actuation,
 //! acceleration, constraint; then the integrator.
 
+use std::sync::Arc;
+
 use crate::actuation::actuation;
 use crate::constraint::{make_constraint, reference_constraint};
 use crate::consts::Consts;
@@ -118,40 +120,216 @@ fn flag_bad<R: Real>(diverged: &mut [bool], acc: R) {
 /// [`rk4_prepare_stage`]). A world whose qpos, qvel or qacc is NaN or
 /// beyond 1e10 gets its `diverged` flag set (MuJoCo warns and, unlike
 /// here, resets it); its lane keeps being simulated and never affects other
-/// lanes (the solver's lanes are masked apart too). The forward pass
-/// appears once in the loop below, so that it is compiled (inlined) once.
+/// lanes (the solver's lanes are masked apart too).
 #[inline(always)]
 pub fn step_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    step_group_consts(c, core::slice::from_mut(b), None);
+}
+
+/// (qpos, qvel, ctrl of every block) => (as [`step_consts`], every block)
+///
+/// [`step_consts`] on a group of blocks, stage by stage: every block's
+/// smooth stages, then the constraint solver for the group
+/// ([`constraint_group`]: with a scratch block, the worlds that have rows
+/// are packed into as few blocks as they fill), then every block's
+/// integrator bookkeeping. Each world gets the bits it gets alone. The
+/// forward pass appears once in the loop below, so that it is compiled
+/// (inlined) once.
+#[inline(always)]
+pub fn step_group_consts<R: Real>(
+    c: &Consts<R>,
+    bs: &mut [Block<R>],
+    mut sc: Option<&mut Block<R>>,
+) {
     let rk4 = c.integrator == Integrator::Rk4;
     let nstage = if rk4 { 4 } else { 1 };
-    let acc = fold_bad(R::default(), &b.qpos);
-    let mut acc = fold_bad(acc, &b.qvel);
-    b.solver.niter.iter_mut().for_each(|n| *n = 0);
     for i in 0..nstage {
-        if i > 0 {
-            rk4_prepare_stage(c, b, i);
+        for b in bs.iter_mut() {
+            if i == 0 {
+                // the flags are sticky, so qpos/qvel and qacc (below) can
+                // be checked apart
+                let acc = fold_bad(R::default(), &b.qpos);
+                flag_bad(&mut b.diverged, fold_bad(acc, &b.qvel));
+                b.solver.niter.iter_mut().for_each(|n| *n = 0);
+            } else {
+                rk4_prepare_stage(c, b, i);
+            }
+            fwd_position(c, b);
+            fwd_velocity(c, b);
+            actuation(c, b);
+            fwd_acceleration(c, b);
         }
-        forward_stages(c, b);
-        if i == 0 {
-            acc = fold_bad(acc, &b.qacc);
-            flag_bad(&mut b.diverged, acc);
-        }
-        if rk4 {
-            rk4_save_stage(c, b, i);
+        constraint_group(c, bs, sc.as_deref_mut());
+        for b in bs.iter_mut() {
+            if i == 0 {
+                flag_bad(&mut b.diverged, fold_bad(R::default(), &b.qacc));
+            }
+            if rk4 {
+                rk4_save_stage(c, b, i);
+            }
         }
     }
-    if rk4 {
-        rk4_finish(c, b);
-    } else {
-        euler(c, b);
+    for b in bs.iter_mut() {
+        if rk4 {
+            rk4_finish(c, b);
+        } else {
+            euler(c, b);
+        }
     }
 }
 // endregion
 
+/// (every block's qacc_smooth, qacc_warmstart, efc rows, qM) => (their qacc, qfrc_constraint, efc_force, efc_state)
+///
+/// [`fwd_constraint`] on every block of a group. Where the worlds with
+/// rows (`efc.any`) would fill fewer blocks than they occupy (rows are
+/// rare: a cart at its slider's limit), and a scratch block `sc` of the
+/// same model is given, they are copied lane by lane into `sc`
+/// ([`gather_lane`]), solved there a block at a time and copied back
+/// ([`scatter_lane`]); the other worlds get the solver's result for a
+/// world without rows (`qacc = qacc_smooth`, no forces). A world's solve
+/// depends on its own lane alone (the solver's lane rule), so every world
+/// gets the same bits as in place, whichever worlds share its block.
+#[inline(always)]
+pub fn constraint_group<R: Real>(c: &Consts<R>, bs: &mut [Block<R>], sc: Option<&mut Block<R>>) {
+    if c.rows.is_empty() {
+        for b in bs.iter_mut() {
+            b.qacc.copy_from_slice(&b.qacc_smooth);
+        }
+        return;
+    }
+    let (mut lanes, mut solving) = (0, 0);
+    for b in bs.iter() {
+        let n = b.efc.any.bits().count_ones() as usize;
+        lanes += n;
+        solving += (n > 0) as usize;
+    }
+    let sc = match sc {
+        Some(sc) if lanes.div_ceil(R::LANES) < solving => sc,
+        _ => {
+            for b in bs.iter_mut() {
+                fwd_constraint(c, b);
+            }
+            return;
+        }
+    };
+    for b in bs.iter_mut() {
+        no_rows_result(c, b);
+    }
+    // scratch lane k holds world (block, lane) src[k]
+    let mut src = [(0usize, 0usize); 64];
+    let mut k = 0;
+    for bi in 0..bs.len() {
+        let mut m = bs[bi].efc.any.bits();
+        while m != 0 {
+            let l = m.trailing_zeros() as usize;
+            m &= m - 1;
+            gather_lane(c, sc, k, &bs[bi], l);
+            src[k] = (bi, l);
+            k += 1;
+            if k == R::LANES {
+                solve_scratch(c, sc, k);
+                for (kk, &(bj, lj)) in src[..k].iter().enumerate() {
+                    scatter_lane(c, &mut bs[bj], lj, sc, kk);
+                }
+                k = 0;
+            }
+        }
+    }
+    if k > 0 {
+        solve_scratch(c, sc, k);
+        for (kk, &(bj, lj)) in src[..k].iter().enumerate() {
+            scatter_lane(c, &mut bs[bj], lj, sc, kk);
+        }
+    }
+}
+
+/// What [`fwd_constraint`] gives every lane of a block without rows:
+/// `qacc = qacc_smooth`, zero `qfrc_constraint`, `efc_force`, `efc_state`.
+#[inline(always)]
+fn no_rows_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
+    b.qacc.copy_from_slice(&b.qacc_smooth);
+    b.qfrc_constraint.iter_mut().for_each(|x| *x = z);
+    for r in 0..c.rows.len() {
+        b.efc.force[r] = z;
+        b.efc.state[r] = z;
+    }
+}
+
+/// Sets lane `k` of mask `m` to lane `l` of `from`.
+#[inline(always)]
+fn copy_mask_lane<M: Mask>(m: &mut M, k: usize, from: M, l: usize) {
+    let bit = (from.bits() >> l) & 1;
+    *m = M::from_bits((m.bits() & !(1u64 << k)) | (bit << k));
+}
+
+/// Lane `k` of `dst[i]` = lane `l` of `src[i]`, every `i`.
+#[inline(always)]
+fn copy_lane<R: Real>(dst: &mut [R], k: usize, src: &[R], l: usize) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        d.set_lane(k, s.lane(l));
+    }
+}
+
+/// Copies into lane `k` of the scratch `sc` all that [`fwd_constraint`]
+/// reads of world `l` of `b`: `qfrc_smooth`, `qacc_smooth`,
+/// `qacc_warmstart`, `qM` and its factor, the rows (presence, `efc_D`,
+/// `efc_R`, `efc_aref`, Jacobians); and zeroes its iteration count.
+#[inline(always)]
+fn gather_lane<R: Real>(c: &Consts<R>, sc: &mut Block<R>, k: usize, b: &Block<R>, l: usize) {
+    copy_lane(&mut sc.qfrc_smooth, k, &b.qfrc_smooth, l);
+    copy_lane(&mut sc.qacc_smooth, k, &b.qacc_smooth, l);
+    copy_lane(&mut sc.qacc_warmstart, k, &b.qacc_warmstart, l);
+    copy_lane(&mut sc.qM, k, &b.qM, l);
+    copy_lane(&mut sc.qLD, k, &b.qLD, l);
+    copy_lane(&mut sc.qLDiagInv, k, &b.qLDiagInv, l);
+    let (e, se) = (&b.efc, &mut sc.efc);
+    for r in 0..c.rows.len() {
+        copy_mask_lane(&mut se.present[r], k, e.present[r], l);
+        for j in 0..3 {
+            se.jac3[r][j].set_lane(k, e.jac3[r][j].lane(l));
+        }
+    }
+    copy_mask_lane(&mut se.any, k, e.any, l);
+    copy_lane(&mut se.D, k, &e.D, l);
+    copy_lane(&mut se.R, k, &e.R, l);
+    copy_lane(&mut se.aref, k, &e.aref, l);
+    copy_lane(&mut se.jc, k, &e.jc, l);
+    sc.solver.niter[k] = 0;
+}
+
+/// Solves the scratch block whose lanes `0..n` hold worlds (the others are
+/// marked as having no rows).
+#[inline(always)]
+fn solve_scratch<R: Real>(c: &Consts<R>, sc: &mut Block<R>, n: usize) {
+    if n < R::LANES {
+        let keep = (1u64 << n) - 1;
+        for p in sc.efc.present.iter_mut() {
+            *p = R::Mask::from_bits(p.bits() & keep);
+        }
+        sc.efc.any = R::Mask::from_bits(sc.efc.any.bits() & keep);
+    }
+    fwd_constraint(c, sc);
+}
+
+/// Copies the solver's results for lane `k` of the scratch `sc` back to
+/// world `l` of `b`: `qacc`, `qfrc_constraint`, `efc_force`, `efc_state`,
+/// and adds its iterations.
+#[inline(always)]
+fn scatter_lane<R: Real>(c: &Consts<R>, b: &mut Block<R>, l: usize, sc: &Block<R>, k: usize) {
+    let _ = c;
+    copy_lane(&mut b.qacc, l, &sc.qacc, k);
+    copy_lane(&mut b.qfrc_constraint, l, &sc.qfrc_constraint, k);
+    copy_lane(&mut b.efc.force, l, &sc.efc.force, k);
+    copy_lane(&mut b.efc.state, l, &sc.efc.state, k);
+    b.solver.niter[l] += sc.solver.niter[k];
+}
+
 /// mj_forward on one block (no integration). The block carries its model
 /// constants (built by [`crate::Data::new`] from `m`); `m` is only checked
 /// for matching sizes in debug builds. Compiled once per number type and
-/// instruction set, in this crate (see [`Real::step_block_isa`]), so that
+/// instruction set, in this crate (see [`Real::step_group_isa`]), so that
 /// callers' kernels stay small and their crates do not compile the
 /// pipeline again.
 #[inline]
@@ -187,14 +365,26 @@ pub fn forward_block<R: Real>(b: &mut Block<R>) {
 /// [`step`] without the model argument.
 #[inline]
 pub fn step_block<R: Real>(b: &mut Block<R>) {
-    R::step_block_isa(b, crate::simd::detect());
+    R::step_group_isa(core::slice::from_mut(b), None, crate::simd::detect());
 }
 
 /// [`step_block`] compiled for `isa` (or the best instruction set below
 /// it that this CPU has): the same bits for every `isa`.
 #[inline]
 pub fn step_block_with<R: Real>(isa: crate::simd::Isa, b: &mut Block<R>) {
-    R::step_block_isa(b, isa);
+    R::step_group_isa(core::slice::from_mut(b), None, isa);
+}
+
+/// mj_step on every world of the blocks `bs` (of one [`crate::Data`]),
+/// stage by stage over the group ([`step_group_consts`]), with `sc` (a
+/// block of the same model) as the scratch into which the worlds that
+/// have constraint rows are packed for the solver. Each world gets the
+/// bits [`step_block`] gives it. Compiled once (see [`forward`]).
+#[inline]
+pub fn step_group<R: Real>(bs: &mut [Block<R>], sc: Option<&mut Block<R>>) {
+    if !bs.is_empty() {
+        R::step_group_isa(bs, sc, crate::simd::detect());
+    }
 }
 
 /// The body of [`Real::forward_block_isa`]: instantiated only by the
@@ -206,25 +396,34 @@ pub(crate) fn forward_block_compiled<R: Real>(b: &mut Block<R>, isa: crate::simd
     // `b.consts`, which nothing below replaces or drops (the stages never
     // touch `b.consts`), so it stays valid and unaliased by mutation.
     let c = unsafe { &*c };
-    crate::simd::dispatch_with(isa, BlockKernel { c, b, step: false });
+    crate::simd::dispatch_with(isa, BlockKernel { c, b });
 }
 
-/// The body of [`Real::step_block_isa`] (see [`forward_block_compiled`]).
+/// The body of [`Real::step_group_isa`] (see [`forward_block_compiled`]).
 #[inline(always)]
-pub(crate) fn step_block_compiled<R: Real>(b: &mut Block<R>, isa: crate::simd::Isa) {
-    let c: *const Consts<R> = &*b.consts;
-    // SAFETY: as in `forward_block_compiled`.
+pub(crate) fn step_group_compiled<R: Real>(
+    bs: &mut [Block<R>],
+    sc: Option<&mut Block<R>>,
+    isa: crate::simd::Isa,
+) {
+    let c: *const Consts<R> = &*bs[0].consts;
+    debug_assert!(bs.iter().all(|b| Arc::ptr_eq(&b.consts, &bs[0].consts)));
+    debug_assert!(sc
+        .as_ref()
+        .is_none_or(|s| Arc::ptr_eq(&s.consts, &bs[0].consts)));
+    // SAFETY: as in `forward_block_compiled` (no stage touches any
+    // block's `consts`).
     let c = unsafe { &*c };
-    crate::simd::dispatch_with(isa, BlockKernel { c, b, step: true });
+    crate::simd::dispatch_with(isa, GroupKernel { c, bs, sc });
 }
 
-/// [`step_block_compiled`] for the baseline instruction set only.
+/// [`step_group_compiled`] for the baseline instruction set only.
 #[inline(always)]
-pub(crate) fn step_block_baseline<R: Real>(b: &mut Block<R>) {
-    let c: *const Consts<R> = &*b.consts;
-    // SAFETY: as in `forward_block_compiled`.
+pub(crate) fn step_group_baseline<R: Real>(bs: &mut [Block<R>], sc: Option<&mut Block<R>>) {
+    let c: *const Consts<R> = &*bs[0].consts;
+    // SAFETY: as in `step_group_compiled`.
     let c = unsafe { &*c };
-    step_consts(c, b);
+    step_group_consts(c, bs, sc);
 }
 
 /// [`forward_block_compiled`] for the baseline instruction set only.
@@ -239,17 +438,26 @@ pub(crate) fn forward_block_baseline<R: Real>(b: &mut Block<R>) {
 struct BlockKernel<'a, R: Real> {
     c: &'a Consts<R>,
     b: &'a mut Block<R>,
-    step: bool,
 }
 
 impl<R: Real> crate::simd::Kernel for BlockKernel<'_, R> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        if self.step {
-            step_consts(self.c, self.b);
-        } else {
-            forward_consts(self.c, self.b);
-        }
+        forward_consts(self.c, self.b);
+    }
+}
+
+struct GroupKernel<'a, 'b, R: Real> {
+    c: &'a Consts<R>,
+    bs: &'a mut [Block<R>],
+    sc: Option<&'b mut Block<R>>,
+}
+
+impl<R: Real> crate::simd::Kernel for GroupKernel<'_, '_, R> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        step_group_consts(self.c, self.bs, self.sc);
     }
 }

@@ -254,29 +254,39 @@ pub trait Real:
     fn ge_mask(self, o: Self) -> Self::Mask {
         o.le_mask(self)
     }
-    /// `mj_step` on one block, compiled for `isa` (or the best instruction
-    /// set below it that this CPU has). Implemented for each number type
+    /// `mj_step` on a group of blocks ([`crate::forward::step_group`]; one
+    /// block with no scratch is `step_block`), compiled for `isa` (or the
+    /// best instruction set below it that this CPU has). Implemented for each number type
     /// by a non-generic, never-inlined function, so the whole pipeline is
     /// compiled once, in this crate, per number type and instruction set,
     /// and not again in every crate (and test binary) that steps a block.
-    /// Callers use [`crate::step`] / [`crate::forward::step_block`].
+    /// Callers use [`crate::step`] / [`crate::forward::step_block`] /
+    /// [`crate::forward::step_group`].
     #[doc(hidden)]
-    fn step_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa);
-    /// `mj_forward` on one block, as [`Real::step_block_isa`].
+    fn step_group_isa(
+        bs: &mut [crate::data::Block<Self>],
+        sc: Option<&mut crate::data::Block<Self>>,
+        isa: crate::simd::Isa,
+    );
+    /// `mj_forward` on one block, as [`Real::step_group_isa`].
     #[doc(hidden)]
     fn forward_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa);
 }
 
 /// The pipeline entry points of [`Real`] for one number type (see
-/// [`Real::step_block_isa`]).
+/// [`Real::step_group_isa`]).
 /// `simd`: compiled for every instruction set (the lane types); `scalar`:
 /// for the baseline only (one world per value gains nothing from wider
 /// registers, and the bits are the same for every instruction set).
 macro_rules! pipeline_entry_points {
     (simd) => {
         #[inline(never)]
-        fn step_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa) {
-            crate::forward::step_block_compiled(b, isa)
+        fn step_group_isa(
+            bs: &mut [crate::data::Block<Self>],
+            sc: Option<&mut crate::data::Block<Self>>,
+            isa: crate::simd::Isa,
+        ) {
+            crate::forward::step_group_compiled(bs, sc, isa)
         }
         #[inline(never)]
         fn forward_block_isa(b: &mut crate::data::Block<Self>, isa: crate::simd::Isa) {
@@ -285,8 +295,12 @@ macro_rules! pipeline_entry_points {
     };
     (scalar) => {
         #[inline(never)]
-        fn step_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {
-            crate::forward::step_block_baseline(b)
+        fn step_group_isa(
+            bs: &mut [crate::data::Block<Self>],
+            sc: Option<&mut crate::data::Block<Self>>,
+            _isa: crate::simd::Isa,
+        ) {
+            crate::forward::step_group_baseline(bs, sc)
         }
         #[inline(never)]
         fn forward_block_isa(b: &mut crate::data::Block<Self>, _isa: crate::simd::Isa) {

@@ -12,7 +12,11 @@
 //! finished) is frozen by a mask while the others go on, and every update
 //! is a masked blend, so a lane's numbers are those it would get alone: a
 //! world's bits never depend on the other worlds of its block, on the
-//! batch size or on the thread count.
+//! batch size or on the thread count. That is what lets
+//! [`crate::step_batch`] pack the worlds that have rows from several
+//! blocks into one scratch block for the solver
+//! ([`crate::forward::constraint_group`]): a world gets the same bits in
+//! any lane of any block.
 //!
 //! # Islands
 //! With island discovery on (MuJoCo's default), each constraint tree with

@@ -442,3 +442,103 @@ fn absent_contact_rows_are_zero_after_the_contact_leaves() {
         "left {left}, stayed away {stayed_away}"
     );
 }
+
+/// Worlds of `name` (fixture states; with `lift`, two in three worlds have
+/// that qpos coordinate raised by 2, clear of the floor), stepped `steps`
+/// times by [`crate::step_batch`], which packs the worlds with rows into
+/// its scratch blocks for the solver, and by [`crate::forward::step_block`]
+/// on each block alone. Returns the steps in which packing happened.
+fn packed_vs_alone<R: Real>(name: &str, lift: Option<usize>, steps: usize) -> usize {
+    use crate::data::Data;
+    use crate::real::Mask;
+    let f = fixture_v2(name);
+    let m = from_fixture_v2(&f);
+    let fx = FixtureV2::parse(&f.to_string()).unwrap();
+    let n = 4 * R::LANES + 5;
+    let mk = || {
+        let mut d = Data::<R>::new(&m, n).unwrap();
+        for w in 0..n {
+            let c = &fx.cases[w % fx.cases.len()];
+            let t = (5 * w) % fx.nsteps;
+            let mut q = c.qpos[t].clone();
+            if let Some(i) = lift.filter(|_| w % 3 != 0) {
+                q[i] += 2.0;
+            }
+            d.set_world(w, &q, &c.qvel[t]);
+            d.set_qacc_warmstart(w, &c.qacc_warmstart[t]);
+            d.set_ctrl(w, &c.ctrl[t]);
+        }
+        d
+    };
+    let (mut a, mut b) = (mk(), mk());
+    assert!(!a.solve.is_empty(), "{name}: no scratch blocks");
+    let mut packed = 0;
+    for s in 0..steps {
+        crate::step_batch(&m, &mut a, 1);
+        packed += a.solve.iter().any(|sc| sc.efc.any.any()) as usize;
+        for sc in a.solve.iter_mut() {
+            sc.efc.any = R::Mask::NONE;
+        }
+        for blk in b.blocks.iter_mut() {
+            crate::forward::step_block(blk);
+        }
+        for w in 0..n {
+            let at = format!("{name} {} world {w} step {s}", R::NAME);
+            assert_eq!(bits(&a.qpos(w)), bits(&b.qpos(w)), "{at} qpos");
+            assert_eq!(bits(&a.qvel(w)), bits(&b.qvel(w)), "{at} qvel");
+            assert_eq!(bits(&a.qacc(w)), bits(&b.qacc(w)), "{at} qacc");
+            assert_eq!(
+                bits(&a.qacc_warmstart(w)),
+                bits(&b.qacc_warmstart(w)),
+                "{at} qacc_warmstart"
+            );
+            assert_eq!(
+                bits(&a.qfrc_constraint(w)),
+                bits(&b.qfrc_constraint(w)),
+                "{at} qfrc_constraint"
+            );
+            assert_eq!(a.efc_rows(w), b.efc_rows(w), "{at} efc rows");
+            assert_eq!(
+                a.solver_iterations(w),
+                b.solver_iterations(w),
+                "{at} iterations"
+            );
+            assert_eq!(a.diverged(w), b.diverged(w), "{at} diverged");
+        }
+    }
+    // all the steps in one call (step-major while packing pays, then
+    // chunk-major)
+    let mut c = mk();
+    crate::step_batch(&m, &mut c, steps);
+    for w in 0..n {
+        assert_eq!(bits(&a.qpos(w)), bits(&c.qpos(w)), "{name} world {w}");
+        assert_eq!(bits(&a.qvel(w)), bits(&c.qvel(w)), "{name} world {w}");
+        assert_eq!(a.efc_rows(w), c.efc_rows(w), "{name} world {w}");
+    }
+    packed
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn packing_worlds_with_rows_for_the_solver_changes_no_bits() {
+    // rows rare (the slider's limits), rows in some worlds (hopper in the
+    // air or on the floor), rows everywhere (no packing: in place)
+    for (name, lift, must_pack) in [
+        ("inverted_double_pendulum", None, true),
+        ("hopper", Some(1), true),
+        ("limits_arm", None, false),
+        ("ball_limits", None, false),
+    ] {
+        let p32 = packed_vs_alone::<F32x16>(name, lift, 30);
+        let p64 = packed_vs_alone::<F64x8>(name, lift, 30);
+        if must_pack {
+            assert!(
+                p32 > 0 && p64 > 0,
+                "{name}: packed {p32} (f32), {p64} (f64)"
+            );
+        }
+    }
+}
