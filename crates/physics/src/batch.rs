@@ -4,7 +4,7 @@ use rayon::prelude::*;
 
 use crate::data::{Block, Data};
 use crate::model::Model;
-use crate::real::{Mask, Real};
+use crate::real::Real;
 use crate::simd::{dispatch, Kernel};
 
 /// Blocks per rayon task. Fixed (independent of the thread count); results
@@ -34,44 +34,30 @@ impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<
 
     #[inline(always)]
     fn run(self) {
-        match self.solve {
-            // a model with rows: step-major over the chunk, so that the
-            // worlds with rows share the solver's blocks, until a step in
-            // which they fill as many blocks as the chunk has (packing
-            // cannot pay: contacts everywhere, say); the rest of the call
-            // runs chunk-major. The same bits either way.
-            Some(sc) => {
-                let mut s = 0;
-                while s < self.nsteps {
-                    for (k, b) in self.blocks.iter_mut().enumerate() {
-                        (self.ctrl)(self.first_block + k, s, b);
-                    }
-                    crate::forward::step_group(self.blocks, Some(&mut *sc));
-                    s += 1;
-                    let lanes: u32 = self
-                        .blocks
-                        .iter()
-                        .map(|b| b.efc.any.bits().count_ones())
-                        .sum();
-                    if (lanes as usize).div_ceil(R::LANES) >= self.blocks.len() {
-                        break;
-                    }
-                }
+        // a model with rows: step-major over the chunk, so that the worlds
+        // with rows share the solver's blocks, until a step in which they
+        // fill as many blocks as the chunk has (packing cannot pay:
+        // contacts everywhere, say); the rest of the call runs chunk-major,
+        // each block all its steps while it is in cache. The same bits
+        // either way.
+        let mut s0 = 0;
+        if let Some(sc) = self.solve {
+            while s0 < self.nsteps {
                 for (k, b) in self.blocks.iter_mut().enumerate() {
-                    for s in s..self.nsteps {
-                        (self.ctrl)(self.first_block + k, s, b);
-                        crate::forward::step_block(b);
-                    }
+                    (self.ctrl)(self.first_block + k, s0, b);
+                }
+                crate::forward::step_group(self.blocks, Some(&mut *sc));
+                s0 += 1;
+                let (lanes, _) = crate::forward::lanes_with_rows(self.blocks);
+                if lanes.div_ceil(R::LANES) >= self.blocks.len() {
+                    break;
                 }
             }
-            // chunk-major: each block runs all its steps while it is in cache
-            None => {
-                for (k, b) in self.blocks.iter_mut().enumerate() {
-                    for s in 0..self.nsteps {
-                        (self.ctrl)(self.first_block + k, s, b);
-                        crate::forward::step_block(b);
-                    }
-                }
+        }
+        for (k, b) in self.blocks.iter_mut().enumerate() {
+            for s in s0..self.nsteps {
+                (self.ctrl)(self.first_block + k, s, b);
+                crate::forward::step_block(b);
             }
         }
     }
@@ -104,34 +90,25 @@ where
 {
     debug_assert!(m.nv == d.consts.nv && m.nbody == d.consts.nbody);
     let before: Vec<u64> = d.blocks.iter().map(|b| b.diverged_mask()).collect();
-    let nchunk = d.blocks.len().div_ceil(CHUNK_BLOCKS);
-    if d.solve.len() == nchunk {
-        d.blocks
-            .par_chunks_mut(CHUNK_BLOCKS)
+    let run = |ci: usize, blocks: &mut [Block<R>], solve: Option<&mut Block<R>>| {
+        dispatch(ChunkKernel {
+            blocks,
+            solve,
+            first_block: ci * CHUNK_BLOCKS,
+            nsteps,
+            ctrl,
+        })
+    };
+    let chunks = d.blocks.par_chunks_mut(CHUNK_BLOCKS);
+    if d.solve.len() == chunks.len() {
+        chunks
             .zip(d.solve.par_iter_mut())
             .enumerate()
-            .for_each(|(ci, (blocks, sc))| {
-                dispatch(ChunkKernel {
-                    blocks,
-                    solve: Some(sc),
-                    first_block: ci * CHUNK_BLOCKS,
-                    nsteps,
-                    ctrl,
-                })
-            });
+            .for_each(|(ci, (blocks, sc))| run(ci, blocks, Some(sc)));
     } else {
-        d.blocks
-            .par_chunks_mut(CHUNK_BLOCKS)
+        chunks
             .enumerate()
-            .for_each(|(ci, blocks)| {
-                dispatch(ChunkKernel {
-                    blocks,
-                    solve: None,
-                    first_block: ci * CHUNK_BLOCKS,
-                    nsteps,
-                    ctrl,
-                })
-            });
+            .for_each(|(ci, blocks)| run(ci, blocks, None));
     }
     let mut rep = StepReport::default();
     for (bi, b) in d.blocks.iter().enumerate() {

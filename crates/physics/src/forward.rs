@@ -13,7 +13,7 @@ use crate::model::{Integrator, Model};
 use crate::passive::passive;
 use crate::real::{Mask, Real};
 use crate::smooth::*;
-use crate::solver::fwd_constraint;
+use crate::solver::{clear_constraint_result, fwd_constraint};
 
 /// (qfrc_passive, qfrc_bias, qfrc_actuator, qLD) => (qfrc_smooth, qacc_smooth)
 ///
@@ -66,17 +66,29 @@ pub fn fwd_velocity<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 #[inline(always)]
 pub fn forward_consts<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     b.solver.niter.iter_mut().for_each(|n| *n = 0);
-    forward_stages(c, b);
+    forward_smooth(c, b);
+    constraint_stage(c, b);
 }
 
-/// The stages of [`forward_consts`] without resetting the solver's
-/// iteration counters (RK4 sums them over its stages).
+/// (qpos, qvel, ctrl) => (every derived quantity but qacc and the solver's)
+///
+/// The stages of [`forward_consts`] before the constraint solver:
+/// position, velocity, actuation, acceleration.
 #[inline(always)]
-pub fn forward_stages<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+pub fn forward_smooth<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     fwd_position(c, b);
     fwd_velocity(c, b);
     actuation(c, b);
     fwd_acceleration(c, b);
+}
+
+/// (qacc_smooth, qacc_warmstart, efc rows, qM) => (qacc, qfrc_constraint, efc_force, efc_state)
+///
+/// The constraint stage: the solver ([`fwd_constraint`]), or in a model
+/// without constraint rows `qacc = qacc_smooth`. Adds to the solver's
+/// iteration counters (RK4 sums them over its stages).
+#[inline(always)]
+pub fn constraint_stage<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     if c.rows.is_empty() {
         b.qacc.copy_from_slice(&b.qacc_smooth);
     } else {
@@ -154,10 +166,7 @@ pub fn step_group_consts<R: Real>(
             } else {
                 rk4_prepare_stage(c, b, i);
             }
-            fwd_position(c, b);
-            fwd_velocity(c, b);
-            actuation(c, b);
-            fwd_acceleration(c, b);
+            forward_smooth(c, b);
         }
         constraint_group(c, bs, sc.as_deref_mut());
         for b in bs.iter_mut() {
@@ -192,23 +201,12 @@ pub fn step_group_consts<R: Real>(
 /// gets the same bits as in place, whichever worlds share its block.
 #[inline(always)]
 pub fn constraint_group<R: Real>(c: &Consts<R>, bs: &mut [Block<R>], sc: Option<&mut Block<R>>) {
-    if c.rows.is_empty() {
-        for b in bs.iter_mut() {
-            b.qacc.copy_from_slice(&b.qacc_smooth);
-        }
-        return;
-    }
-    let (mut lanes, mut solving) = (0, 0);
-    for b in bs.iter() {
-        let n = b.efc.any.bits().count_ones() as usize;
-        lanes += n;
-        solving += (n > 0) as usize;
-    }
+    let (lanes, solving) = lanes_with_rows(bs);
     let sc = match sc {
         Some(sc) if lanes.div_ceil(R::LANES) < solving => sc,
         _ => {
             for b in bs.iter_mut() {
-                fwd_constraint(c, b);
+                constraint_stage(c, b);
             }
             return;
         }
@@ -230,7 +228,7 @@ pub fn constraint_group<R: Real>(c: &Consts<R>, bs: &mut [Block<R>], sc: Option<
             if k == R::LANES {
                 solve_scratch(c, sc, k);
                 for (kk, &(bj, lj)) in src[..k].iter().enumerate() {
-                    scatter_lane(c, &mut bs[bj], lj, sc, kk);
+                    scatter_lane(&mut bs[bj], lj, sc, kk);
                 }
                 k = 0;
             }
@@ -239,22 +237,27 @@ pub fn constraint_group<R: Real>(c: &Consts<R>, bs: &mut [Block<R>], sc: Option<
     if k > 0 {
         solve_scratch(c, sc, k);
         for (kk, &(bj, lj)) in src[..k].iter().enumerate() {
-            scatter_lane(c, &mut bs[bj], lj, sc, kk);
+            scatter_lane(&mut bs[bj], lj, sc, kk);
         }
     }
 }
 
+/// The worlds of the blocks `bs` that have constraint rows (`efc.any`),
+/// and the blocks with at least one of them.
+#[inline(always)]
+pub(crate) fn lanes_with_rows<R: Real>(bs: &[Block<R>]) -> (usize, usize) {
+    bs.iter().fold((0, 0), |(lanes, solving), b| {
+        let n = b.efc.any.bits().count_ones() as usize;
+        (lanes + n, solving + (n > 0) as usize)
+    })
+}
+
 /// What [`fwd_constraint`] gives every lane of a block without rows:
-/// `qacc = qacc_smooth`, zero `qfrc_constraint`, `efc_force`, `efc_state`.
+/// `qacc = qacc_smooth` and no forces ([`clear_constraint_result`]).
 #[inline(always)]
 fn no_rows_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
-    let z = R::default();
+    clear_constraint_result(c, b);
     b.qacc.copy_from_slice(&b.qacc_smooth);
-    b.qfrc_constraint.iter_mut().for_each(|x| *x = z);
-    for r in 0..c.rows.len() {
-        b.efc.force[r] = z;
-        b.efc.state[r] = z;
-    }
 }
 
 /// Sets lane `k` of mask `m` to lane `l` of `from`.
@@ -317,8 +320,7 @@ fn solve_scratch<R: Real>(c: &Consts<R>, sc: &mut Block<R>, n: usize) {
 /// world `l` of `b`: `qacc`, `qfrc_constraint`, `efc_force`, `efc_state`,
 /// and adds its iterations.
 #[inline(always)]
-fn scatter_lane<R: Real>(c: &Consts<R>, b: &mut Block<R>, l: usize, sc: &Block<R>, k: usize) {
-    let _ = c;
+fn scatter_lane<R: Real>(b: &mut Block<R>, l: usize, sc: &Block<R>, k: usize) {
     copy_lane(&mut b.qacc, l, &sc.qacc, k);
     copy_lane(&mut b.qfrc_constraint, l, &sc.qfrc_constraint, k);
     copy_lane(&mut b.efc.force, l, &sc.efc.force, k);

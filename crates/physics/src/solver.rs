@@ -779,19 +779,25 @@ impl<R: Real> Kernel for ConstraintKernel<'_, R> {
     }
 }
 
+/// Zeroes what the solver writes besides `qacc`: `qfrc_constraint`,
+/// `efc_force`, `efc_state` (what a lane without rows keeps).
+#[inline(always)]
+pub(crate) fn clear_constraint_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
+    b.qfrc_constraint.iter_mut().for_each(|x| *x = z);
+    for r in 0..c.rows.len() {
+        b.efc.force[r] = z;
+        b.efc.state[r] = z;
+    }
+}
+
 #[inline(always)]
 fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let z = R::default();
     let half = R::splat(0.5);
     let nv = c.nv;
-    for i in 0..nv {
-        b.qfrc_constraint[i] = z;
-    }
+    clear_constraint_result(c, b);
     let any = b.efc.any;
-    for r in 0..c.rows.len() {
-        b.efc.force[r] = z;
-        b.efc.state[r] = z;
-    }
     if any.none() {
         b.qacc.copy_from_slice(&b.qacc_smooth);
         return;
