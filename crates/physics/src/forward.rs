@@ -6,14 +6,14 @@ use std::sync::Arc;
 
 use crate::actuation::actuation;
 use crate::constraint::{make_constraint, reference_constraint};
-use crate::consts::Consts;
+use crate::consts::{Consts, RowKind};
 use crate::data::Block;
 use crate::integrate::{euler, rk4_finish, rk4_prepare_stage, rk4_save_stage};
 use crate::model::{Integrator, Model};
 use crate::passive::passive;
 use crate::real::{Mask, Real};
 use crate::smooth::*;
-use crate::solver::{clear_constraint_result, fwd_constraint};
+use crate::solver::{fwd_constraint, no_rows_result};
 
 /// (qfrc_passive, qfrc_bias, qfrc_actuator, qLD) => (qfrc_smooth, qacc_smooth)
 ///
@@ -252,14 +252,6 @@ pub(crate) fn lanes_with_rows<R: Real>(bs: &[Block<R>]) -> (usize, usize) {
     })
 }
 
-/// What [`fwd_constraint`] gives every lane of a block without rows:
-/// `qacc = qacc_smooth` and no forces ([`clear_constraint_result`]).
-#[inline(always)]
-fn no_rows_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
-    clear_constraint_result(c, b);
-    b.qacc.copy_from_slice(&b.qacc_smooth);
-}
-
 /// Sets lane `k` of mask `m` to lane `l` of `from`.
 #[inline(always)]
 fn copy_mask_lane<M: Mask>(m: &mut M, k: usize, from: M, l: usize) {
@@ -288,10 +280,13 @@ fn gather_lane<R: Real>(c: &Consts<R>, sc: &mut Block<R>, k: usize, b: &Block<R>
     copy_lane(&mut sc.qLD, k, &b.qLD, l);
     copy_lane(&mut sc.qLDiagInv, k, &b.qLDiagInv, l);
     let (e, se) = (&b.efc, &mut sc.efc);
-    for r in 0..c.rows.len() {
+    for (r, row) in c.rows.iter().enumerate() {
         copy_mask_lane(&mut se.present[r], k, e.present[r], l);
-        for j in 0..3 {
-            se.jac3[r][j].set_lane(k, e.jac3[r][j].lane(l));
+        // only a ball limit's row reads its Jacobian from `jac3`
+        if row.kind == RowKind::LimitBall {
+            for j in 0..3 {
+                se.jac3[r][j].set_lane(k, e.jac3[r][j].lane(l));
+            }
         }
     }
     copy_mask_lane(&mut se.any, k, e.any, l);

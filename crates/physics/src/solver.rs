@@ -782,7 +782,7 @@ impl<R: Real> Kernel for ConstraintKernel<'_, R> {
 /// Zeroes what the solver writes besides `qacc`: `qfrc_constraint`,
 /// `efc_force`, `efc_state` (what a lane without rows keeps).
 #[inline(always)]
-pub(crate) fn clear_constraint_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+fn clear_constraint_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let z = R::default();
     b.qfrc_constraint.iter_mut().for_each(|x| *x = z);
     for r in 0..c.rows.len() {
@@ -791,17 +791,25 @@ pub(crate) fn clear_constraint_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) 
     }
 }
 
+/// What [`fwd_constraint`] gives every lane of a block without rows:
+/// `qacc = qacc_smooth` and no forces ([`clear_constraint_result`]).
+#[inline(always)]
+pub(crate) fn no_rows_result<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    clear_constraint_result(c, b);
+    b.qacc.copy_from_slice(&b.qacc_smooth);
+}
+
 #[inline(always)]
 fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     let z = R::default();
     let half = R::splat(0.5);
     let nv = c.nv;
-    clear_constraint_result(c, b);
     let any = b.efc.any;
     if any.none() {
-        b.qacc.copy_from_slice(&b.qacc_smooth);
+        no_rows_result(c, b);
         return;
     }
+    clear_constraint_result(c, b);
     // the rows present in some lane (skipping the others changes no bits:
     // they hold D = 0, no force, no cost in every lane); taken out of the
     // scratch while the solver borrows the block, put back at the end
