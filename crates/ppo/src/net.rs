@@ -78,6 +78,11 @@ pub struct NetWorkspaces {
     actor_train: FusedWorkspace,
     critic_train: FusedWorkspace,
     actor_mb: ActorRows,
+    /// the next minibatch's actor rows, gathered ahead by the critic's
+    /// thread (see [`TrainBatch::next_idx`])
+    actor_next: ActorRows,
+    /// the rows `actor_next` holds: its `idx` slice's address and length
+    actor_next_for: Option<(usize, usize)>,
     critic_mb: CriticRows,
     value_scratch: Vec<f32>,
     shards: ShardBufs,
@@ -216,14 +221,29 @@ struct ActorRows {
 }
 
 impl ActorRows {
-    /// Gathers rows `idx` of the rollout (allocates only for a larger
+    /// Gathers rows `idx` of the rollout `b` (allocates only for a larger
     /// minibatch than any before).
-    fn gather(&mut self, b: &TrainBatch<'_>, od: usize, ad: usize) {
-        gather_rows(&mut self.obs, b.obs, b.idx, od);
-        gather_rows(&mut self.actions, b.actions, b.idx, ad);
-        gather_rows(&mut self.logprobs, b.logprobs, b.idx, 1);
-        gather_rows(&mut self.advantages, b.advantages, b.idx, 1);
+    fn gather(&mut self, b: &TrainBatch<'_>, idx: &[usize], od: usize, ad: usize) {
+        gather_rows(&mut self.obs, b.obs, idx, od);
+        gather_rows(&mut self.actions, b.actions, idx, ad);
+        gather_rows(&mut self.logprobs, b.logprobs, idx, 1);
+        gather_rows(&mut self.advantages, b.advantages, idx, 1);
     }
+
+    fn with_capacity(rows: usize, od: usize, ad: usize) -> ActorRows {
+        ActorRows {
+            obs: Vec::with_capacity(rows * od),
+            actions: Vec::with_capacity(rows * ad),
+            logprobs: Vec::with_capacity(rows),
+            advantages: Vec::with_capacity(rows),
+        }
+    }
+}
+
+/// The identity of a minibatch's row list: its address and length (the
+/// update loop's minibatches are disjoint chunks of one permutation).
+fn rows_id(idx: &[usize]) -> (usize, usize) {
+    (idx.as_ptr() as usize, idx.len())
 }
 
 /// The minibatch rows the critic's loss reads, gathered by its thread.
@@ -291,12 +311,9 @@ impl NetWorkspaces {
                 .collect(),
             actor_train: FusedWorkspace::for_mlp(&net.actor),
             critic_train: FusedWorkspace::for_mlp(&net.critic),
-            actor_mb: ActorRows {
-                obs: Vec::with_capacity(mb * od),
-                actions: Vec::with_capacity(mb * ad),
-                logprobs: Vec::with_capacity(mb),
-                advantages: Vec::with_capacity(mb),
-            },
+            actor_mb: ActorRows::with_capacity(mb, od, ad),
+            actor_next: ActorRows::with_capacity(mb, od, ad),
+            actor_next_for: None,
             critic_mb: CriticRows {
                 obs: Vec::with_capacity(mb * od),
                 returns: Vec::with_capacity(mb),
@@ -494,8 +511,14 @@ impl Net {
             grad_critic,
             ..
         } = self;
+        // The actor's rows, if the last step's critic thread gathered them.
+        let prefetched = ws.actor_next_for.take() == Some(rows_id(b.idx));
+        if prefetched {
+            std::mem::swap(&mut ws.actor_mb, &mut ws.actor_next);
+        }
         let (actor_ws, critic_ws) = (&mut ws.actor_train, &mut ws.critic_train);
         let (actor_mb, critic_mb) = (&mut ws.actor_mb, &mut ws.critic_mb);
+        let actor_next = &mut ws.actor_next;
         let sh = &mut ws.shards;
         let (sh_actor, sh_log_std, sh_policy) = (&mut sh.actor, &mut sh.log_std, &mut sh.policy);
         let (sh_critic, sh_value) = (&mut sh.critic, &mut sh.value);
@@ -506,7 +529,9 @@ impl Net {
                     apply(adam_actor, actor.params_mut(), grad_actor, scale, lr)?;
                     apply(adam_log_std, log_std, grad_log_std, scale, lr)?;
                 }
-                actor_mb.gather(b, od, ad);
+                if !prefetched {
+                    actor_mb.gather(b, b.idx, od, ad);
+                }
                 let inp = LossInput {
                     act_dim: log_std.len(),
                     mean: &[],
@@ -562,11 +587,19 @@ impl Net {
                     )?;
                     sh_value[s] = v_sum;
                 }
+                // The critic is the lighter of the two: its thread gathers
+                // the actor's next rows while the actor finishes.
+                if !b.next_idx.is_empty() {
+                    actor_next.gather(b, b.next_idx, od, ad);
+                }
                 Ok(())
             },
         );
         policy?;
         value?;
+        if !b.next_idx.is_empty() {
+            ws.actor_next_for = Some(rows_id(b.next_idx));
+        }
         if ranks > 1 {
             ws.shards.exchange(shards.comm, count)?;
         }

@@ -509,12 +509,15 @@ impl Trainer {
             let (next, perm_key) = update_key.split();
             update_key = next;
             perm_key.permutation(batch, &mut self.perm, &mut self.perm_scratch);
-            for idx in self.perm.chunks(mbs) {
+            let mut chunks = self.perm.chunks(mbs).peekable();
+            while let Some(idx) = chunks.next() {
+                let next_idx = chunks.peek().copied().unwrap_or(&[]);
                 let ro = &self.ro;
                 let s = self.net.train_step(
                     &mut self.ws,
                     TrainBatch {
                         idx,
+                        next_idx,
                         obs: &ro.obs,
                         actions: &ro.actions,
                         logprobs: &ro.logprobs,
@@ -620,6 +623,11 @@ pub struct EvalResult {
 pub struct TrainBatch<'a> {
     /// the rollout rows in the minibatch, in order.
     pub idx: &'a [usize],
+    /// the next minibatch's rows, if the next step trains on the same
+    /// rollout (empty otherwise): the critic's thread, done first, gathers
+    /// the actor's rows for that step ahead of it (the same copies, so the
+    /// same bits, only sooner).
+    pub next_idx: &'a [usize],
     /// rollout observations `[len * obs_dim]`.
     pub obs: &'a [f32],
     /// rollout actions `[len * act_dim]`.

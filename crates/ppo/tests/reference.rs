@@ -104,6 +104,7 @@ fn update_matches_the_jax_reference() {
                 &mut ws,
                 TrainBatch {
                     idx: &idx,
+                    next_idx: &[],
                     obs: &obs,
                     actions: &actions,
                     logprobs: &logprobs,
