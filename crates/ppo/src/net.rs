@@ -81,8 +81,8 @@ pub struct NetWorkspaces {
     /// the next minibatch's actor rows, gathered ahead by the critic's
     /// thread (see [`TrainBatch::next_idx`])
     actor_next: ActorRows,
-    /// the rows `actor_next` holds: its `idx` slice's address and length
-    actor_next_for: Option<(usize, usize)>,
+    /// the rollout rows `actor_next` holds (empty: none)
+    actor_next_idx: Vec<usize>,
     critic_mb: CriticRows,
     value_scratch: Vec<f32>,
     shards: ShardBufs,
@@ -240,12 +240,6 @@ impl ActorRows {
     }
 }
 
-/// The identity of a minibatch's row list: its address and length (the
-/// update loop's minibatches are disjoint chunks of one permutation).
-fn rows_id(idx: &[usize]) -> (usize, usize) {
-    (idx.as_ptr() as usize, idx.len())
-}
-
 /// The minibatch rows the critic's loss reads, gathered by its thread.
 #[derive(Default)]
 struct CriticRows {
@@ -313,7 +307,7 @@ impl NetWorkspaces {
             critic_train: FusedWorkspace::for_mlp(&net.critic),
             actor_mb: ActorRows::with_capacity(mb, od, ad),
             actor_next: ActorRows::with_capacity(mb, od, ad),
-            actor_next_for: None,
+            actor_next_idx: Vec::with_capacity(mb),
             critic_mb: CriticRows {
                 obs: Vec::with_capacity(mb * od),
                 returns: Vec::with_capacity(mb),
@@ -512,13 +506,14 @@ impl Net {
             ..
         } = self;
         // The actor's rows, if the last step's critic thread gathered them.
-        let prefetched = ws.actor_next_for.take() == Some(rows_id(b.idx));
+        let prefetched = !b.idx.is_empty() && ws.actor_next_idx == b.idx;
+        ws.actor_next_idx.clear();
         if prefetched {
             std::mem::swap(&mut ws.actor_mb, &mut ws.actor_next);
         }
         let (actor_ws, critic_ws) = (&mut ws.actor_train, &mut ws.critic_train);
         let (actor_mb, critic_mb) = (&mut ws.actor_mb, &mut ws.critic_mb);
-        let actor_next = &mut ws.actor_next;
+        let (actor_next, actor_next_idx) = (&mut ws.actor_next, &mut ws.actor_next_idx);
         let sh = &mut ws.shards;
         let (sh_actor, sh_log_std, sh_policy) = (&mut sh.actor, &mut sh.log_std, &mut sh.policy);
         let (sh_critic, sh_value) = (&mut sh.critic, &mut sh.value);
@@ -591,15 +586,13 @@ impl Net {
                 // the actor's next rows while the actor finishes.
                 if !b.next_idx.is_empty() {
                     actor_next.gather(b, b.next_idx, od, ad);
+                    actor_next_idx.extend_from_slice(b.next_idx);
                 }
                 Ok(())
             },
         );
         policy?;
         value?;
-        if !b.next_idx.is_empty() {
-            ws.actor_next_for = Some(rows_id(b.next_idx));
-        }
         if ranks > 1 {
             ws.shards.exchange(shards.comm, count)?;
         }

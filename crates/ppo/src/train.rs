@@ -624,9 +624,10 @@ pub struct TrainBatch<'a> {
     /// the rollout rows in the minibatch, in order.
     pub idx: &'a [usize],
     /// the next minibatch's rows, if the next step trains on the same
-    /// rollout (empty otherwise): the critic's thread, done first, gathers
-    /// the actor's rows for that step ahead of it (the same copies, so the
-    /// same bits, only sooner).
+    /// rollout, unchanged (empty otherwise): the critic's thread, done
+    /// first, gathers the actor's rows for that step ahead of it (the same
+    /// copies, so the same bits, only sooner); a step whose `idx` differs
+    /// from the rows gathered ahead gathers its own.
     pub next_idx: &'a [usize],
     /// rollout observations `[len * obs_dim]`.
     pub obs: &'a [f32],

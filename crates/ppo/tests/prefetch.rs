@@ -48,10 +48,24 @@ fn batch<'a>(r: &'a Rollout, idx: &'a [usize], next_idx: &'a [usize]) -> TrainBa
     }
 }
 
-/// Two epochs of minibatch steps over `perm`'s chunks; with `ahead`, each
-/// step passes the next chunk as `next_idx`; `wrong_next` passes a chunk
-/// other than the next one instead (the step after must not use it).
-fn train(ahead: bool, wrong_next: bool) -> (String, Vec<f32>) {
+/// What each step passes as `next_idx`.
+#[derive(Clone, Copy)]
+enum Next {
+    /// nothing
+    None,
+    /// the next chunk of the epoch (nothing after the last)
+    Right,
+    /// a chunk other than the next one (the step after must not use it)
+    Wrong,
+    /// as `Right`, and after the epoch's last chunk its first: the slice
+    /// the next epoch's first step uses, refilled by the new permutation
+    /// (same address, other rows; the step must not use it)
+    Stale,
+}
+
+/// Two epochs of minibatch steps over `perm`'s chunks, passing `next` as
+/// `next_idx`.
+fn train(next: Next) -> (String, Vec<f32>) {
     let r = rollout();
     let mut net = Net::new(OD, AD, 16, Key::from_seed(7)).unwrap();
     let mut ws = NetWorkspaces::new(&net, ROWS, MB);
@@ -66,10 +80,11 @@ fn train(ahead: bool, wrong_next: bool) -> (String, Vec<f32>) {
         Key::from_seed(100 + epoch).permutation(ROWS, &mut perm, &mut scratch);
         let chunks: Vec<&[usize]> = perm.chunks(MB).collect();
         for (i, idx) in chunks.iter().enumerate() {
-            let next: &[usize] = match (ahead, wrong_next) {
-                (false, _) => &[],
-                (true, false) => chunks.get(i + 1).copied().unwrap_or(&[]),
-                (true, true) => chunks[(i + 2) % chunks.len()],
+            let next: &[usize] = match next {
+                Next::None => &[],
+                Next::Right => chunks.get(i + 1).copied().unwrap_or(&[]),
+                Next::Wrong => chunks[(i + 2) % chunks.len()],
+                Next::Stale => chunks[(i + 1) % chunks.len()],
             };
             let s = net
                 .train_step(
@@ -90,17 +105,17 @@ fn train(ahead: bool, wrong_next: bool) -> (String, Vec<f32>) {
 
 #[test]
 fn gathering_the_next_minibatch_ahead_changes_no_bits() {
-    let plain = train(false, false);
-    let ahead = train(true, false);
-    assert_eq!(plain.0, ahead.0, "parameters after training");
+    let plain = train(Next::None);
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&plain.1), bits(&ahead.1), "per-step losses");
-    // rows gathered ahead for another minibatch are not used
-    let wrong = train(true, true);
-    assert_eq!(plain.0, wrong.0, "parameters, wrong next_idx");
-    assert_eq!(
-        bits(&plain.1),
-        bits(&wrong.1),
-        "per-step losses, wrong next_idx"
-    );
+    // rows gathered ahead are used only by the step they were gathered
+    // for; the others gather their own
+    for (next, what) in [
+        (Next::Right, "next_idx"),
+        (Next::Wrong, "a wrong next_idx"),
+        (Next::Stale, "a next_idx refilled before its step"),
+    ] {
+        let got = train(next);
+        assert_eq!(plain.0, got.0, "parameters after training, {what}");
+        assert_eq!(bits(&plain.1), bits(&got.1), "per-step losses, {what}");
+    }
 }
