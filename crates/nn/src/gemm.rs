@@ -108,6 +108,56 @@ struct Product<'a> {
     tanh: bool,
 }
 
+/// [`crate::kernels`]'s narrow head with AVX2 vectors (same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn head_small_avx2(hin: &[f32], wt: &[f32], b: &[f32], out: &mut [f32]) {
+    // SAFETY: AVX2 is enabled here.
+    unsafe { tiled::head_small::<tiled::Avx2, 2>(hin, wt, b, out) }
+}
+
+/// [`crate::kernels`]'s narrow head backward with AVX2 vectors (same
+/// bits); the caller has checked the lengths.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn head_back_small_avx2(
+    h2: &[f32],
+    d_out: &[f32],
+    wt: &[f32],
+    dz: &mut [f32],
+    dwt: &mut [f32],
+    db3: &mut [f32],
+    db2: &mut [f32],
+) {
+    // SAFETY: AVX2 is enabled here; lengths checked by the caller.
+    unsafe { tiled::head_back_small_n::<tiled::Avx2>(h2, d_out, wt, dz, dwt, db3, db2) }
+}
+
+/// [`crate::kernels`]'s narrow head backward with AVX-512 vectors (same
+/// bits); the caller has checked the lengths.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+pub(crate) unsafe fn head_back_small_avx512(
+    h2: &[f32],
+    d_out: &[f32],
+    wt: &[f32],
+    dz: &mut [f32],
+    dwt: &mut [f32],
+    db3: &mut [f32],
+    db2: &mut [f32],
+) {
+    // SAFETY: AVX-512F is enabled here; lengths checked by the caller.
+    unsafe { tiled::head_back_small_n::<tiled::Avx512>(h2, d_out, wt, dz, dwt, db3, db2) }
+}
+
+/// [`crate::kernels`]'s narrow head with AVX-512 vectors (same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+pub(crate) unsafe fn head_small_avx512(hin: &[f32], wt: &[f32], b: &[f32], out: &mut [f32]) {
+    // SAFETY: AVX-512F is enabled here.
+    unsafe { tiled::head_small::<tiled::Avx512, 1>(hin, wt, b, out) }
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn gemm_avx2(p: Product<'_>, c: &mut [f32]) {
@@ -190,6 +240,16 @@ mod tiled {
         unsafe fn store(p: *mut f32, m: Self::Mask, v: Self);
         /// `a * b + c`, rounded once.
         unsafe fn fma(a: Self, b: Self, c: Self) -> Self;
+        /// `a * b`.
+        unsafe fn mul(a: Self, b: Self) -> Self;
+        /// `a + b`.
+        unsafe fn add(a: Self, b: Self) -> Self;
+        /// `a - b`.
+        unsafe fn sub(a: Self, b: Self) -> Self;
+        /// The sum of a 16-lane accumulator held in `16 / W` registers, by
+        /// [`crate::kernels`]'s `dot` tree: lane `l` plus lane `l + 8`, then
+        /// `+ 4`, `+ 2`, `+ 1`.
+        unsafe fn tree16(acc: &[Self]) -> f32;
     }
 
     #[derive(Clone, Copy)]
@@ -237,6 +297,40 @@ mod tiled {
         #[inline(always)]
         unsafe fn fma(a: Self, b: Self, c: Self) -> Self {
             Self(unsafe { _mm512_fmadd_ps(a.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        unsafe fn mul(a: Self, b: Self) -> Self {
+            Self(unsafe { _mm512_mul_ps(a.0, b.0) })
+        }
+        #[inline(always)]
+        unsafe fn add(a: Self, b: Self) -> Self {
+            Self(unsafe { _mm512_add_ps(a.0, b.0) })
+        }
+        #[inline(always)]
+        unsafe fn sub(a: Self, b: Self) -> Self {
+            Self(unsafe { _mm512_sub_ps(a.0, b.0) })
+        }
+        #[inline(always)]
+        unsafe fn tree16(acc: &[Self]) -> f32 {
+            // SAFETY: AVX-512F is enabled (caller); one register of 16 lanes.
+            unsafe {
+                let v = acc[0].0;
+                let lo = _mm512_castps512_ps256(v);
+                let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(v), 1));
+                tree8(_mm256_add_ps(lo, hi))
+            }
+        }
+    }
+
+    /// Lane 0 of the tree `l + (l + 4)`, `+ 2`, `+ 1` over eight lanes.
+    #[inline(always)]
+    unsafe fn tree8(t: __m256) -> f32 {
+        // SAFETY: AVX is enabled (every caller's ISA includes it).
+        unsafe {
+            let s4 = _mm_add_ps(_mm256_castps256_ps128(t), _mm256_extractf128_ps(t, 1));
+            let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+            let s1 = _mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1));
+            _mm_cvtss_f32(s1)
         }
     }
 
@@ -286,6 +380,169 @@ mod tiled {
         #[inline(always)]
         unsafe fn fma(a: Self, b: Self, c: Self) -> Self {
             Self(unsafe { _mm256_fmadd_ps(a.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        unsafe fn mul(a: Self, b: Self) -> Self {
+            Self(unsafe { _mm256_mul_ps(a.0, b.0) })
+        }
+        #[inline(always)]
+        unsafe fn add(a: Self, b: Self) -> Self {
+            Self(unsafe { _mm256_add_ps(a.0, b.0) })
+        }
+        #[inline(always)]
+        unsafe fn sub(a: Self, b: Self) -> Self {
+            Self(unsafe { _mm256_sub_ps(a.0, b.0) })
+        }
+        #[inline(always)]
+        unsafe fn tree16(acc: &[Self]) -> f32 {
+            // SAFETY: AVX2 is enabled (caller); two registers of 8 lanes.
+            unsafe { tree8(_mm256_add_ps(acc[0].0, acc[1].0)) }
+        }
+    }
+
+    /// [`crate::kernels`]'s narrow head backward with `N` outputs, the
+    /// same operations on every element in the same order, vectorised
+    /// over the hidden units: each `W`-wide slice of `dwt` and `db2`
+    /// stays in registers over all rows (the portable body loads and
+    /// stores `dwt` once per row and output). The caller has enabled
+    /// `V`'s ISA and checked the lengths.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn head_back_small<V: Lanes, const N: usize>(
+        h2: &[f32],
+        d_out: &[f32],
+        wt: &[f32],
+        dz: &mut [f32],
+        dwt: &mut [f32],
+        db3: &mut [f32],
+        db2: &mut [f32],
+    ) {
+        let h = db2.len();
+        let rows = h2.len() / h;
+        for gr in d_out.chunks_exact(N) {
+            for (d, &g) in db3.iter_mut().zip(gr) {
+                *d += g;
+            }
+        }
+        let body = h / V::W * V::W;
+        let mut k0 = 0;
+        // SAFETY: every vector touched lies at `k0..k0 + W <= body <= h`
+        // within a row of `h2`, `dz` (`rows` rows of `h`), `wt` and `dwt`
+        // (`N` rows of `h`) and in `db2`; `d_out` has `rows` rows of `N`.
+        unsafe {
+            let one = V::splat(1.0);
+            while k0 < body {
+                let mut acc = [V::zero(); N];
+                let mut w = [V::zero(); N];
+                for o in 0..N {
+                    acc[o] = V::loadu(dwt.as_ptr().add(o * h + k0));
+                    w[o] = V::loadu(wt.as_ptr().add(o * h + k0));
+                }
+                let mut db = V::loadu(db2.as_ptr().add(k0));
+                for r in 0..rows {
+                    let x = V::loadu(h2.as_ptr().add(r * h + k0));
+                    let mut t = V::zero();
+                    for o in 0..N {
+                        let g = V::splat(*d_out.get_unchecked(r * N + o));
+                        acc[o] = V::add(acc[o], V::mul(g, x));
+                        let gw = V::mul(g, w[o]);
+                        t = if o == 0 { gw } else { V::add(t, gw) };
+                    }
+                    t = V::mul(t, V::sub(one, V::mul(x, x)));
+                    V::storeu(dz.as_mut_ptr().add(r * h + k0), t);
+                    db = V::add(db, t);
+                }
+                for (o, a) in acc.iter().enumerate() {
+                    V::storeu(dwt.as_mut_ptr().add(o * h + k0), *a);
+                }
+                V::storeu(db2.as_mut_ptr().add(k0), db);
+                k0 += V::W;
+            }
+        }
+        // the hidden units past the last whole vector, element by element
+        for k in body..h {
+            for r in 0..rows {
+                let hv = h2[r * h + k];
+                let mut d = 0.0;
+                for o in 0..N {
+                    let g = d_out[r * N + o];
+                    dwt[o * h + k] += g * hv;
+                    let gw = g * wt[o * h + k];
+                    d = if o == 0 { gw } else { d + gw };
+                }
+                d *= 1.0 - hv * hv;
+                dz[r * h + k] = d;
+                db2[k] += d;
+            }
+        }
+    }
+
+    /// [`head_back_small`] for `1 <= n <= 8` outputs.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn head_back_small_n<V: Lanes>(
+        h2: &[f32],
+        d_out: &[f32],
+        wt: &[f32],
+        dz: &mut [f32],
+        dwt: &mut [f32],
+        db3: &mut [f32],
+        db2: &mut [f32],
+    ) {
+        // SAFETY (every arm): as for `head_back_small` (the caller).
+        unsafe {
+            match db3.len() {
+                1 => head_back_small::<V, 1>(h2, d_out, wt, dz, dwt, db3, db2),
+                2 => head_back_small::<V, 2>(h2, d_out, wt, dz, dwt, db3, db2),
+                3 => head_back_small::<V, 3>(h2, d_out, wt, dz, dwt, db3, db2),
+                4 => head_back_small::<V, 4>(h2, d_out, wt, dz, dwt, db3, db2),
+                5 => head_back_small::<V, 5>(h2, d_out, wt, dz, dwt, db3, db2),
+                6 => head_back_small::<V, 6>(h2, d_out, wt, dz, dwt, db3, db2),
+                7 => head_back_small::<V, 7>(h2, d_out, wt, dz, dwt, db3, db2),
+                _ => head_back_small::<V, 8>(h2, d_out, wt, dz, dwt, db3, db2),
+            }
+        }
+    }
+
+    /// [`crate::kernels`]'s narrow head (`out[r][o] = <hin[r], wt[o]> +
+    /// b[o]`, each dot product in 16 lanes of multiplies and adds, then the
+    /// tree of [`Lanes::tree16`], then the tail in order): the same
+    /// operations, one vector per `W` lanes. `NV * W = 16`; the caller has
+    /// enabled `V`'s ISA.
+    #[inline(always)]
+    pub(super) unsafe fn head_small<V: Lanes, const NV: usize>(
+        hin: &[f32],
+        wt: &[f32],
+        b: &[f32],
+        out: &mut [f32],
+    ) {
+        debug_assert_eq!(NV * V::W, 16);
+        let n_out = b.len();
+        let h = wt.len() / n_out;
+        let body = h / 16 * 16;
+        for (hr, orow) in hin.chunks_exact(h).zip(out.chunks_exact_mut(n_out)) {
+            for (o, ov) in orow.iter_mut().enumerate() {
+                let w = &wt[o * h..(o + 1) * h];
+                // SAFETY: every vector read lies in `hr[..body]` and
+                // `w[..body]` (`body <= h`, both of length `h`).
+                let mut s = unsafe {
+                    let mut acc = [V::zero(); NV];
+                    let mut c = 0;
+                    while c < body {
+                        for (v, a) in acc.iter_mut().enumerate() {
+                            let x = V::loadu(hr.as_ptr().add(c + v * V::W));
+                            let y = V::loadu(w.as_ptr().add(c + v * V::W));
+                            *a = V::add(*a, V::mul(x, y));
+                        }
+                        c += 16;
+                    }
+                    V::tree16(&acc)
+                };
+                for i in body..h {
+                    s += hr[i] * w[i];
+                }
+                *ov = s + b[o];
+            }
         }
     }
 
