@@ -419,7 +419,7 @@ mod tiled {
     ) {
         let h = db2.len();
         let rows = h2.len() / h;
-        for gr in d_out.chunks_exact(N) {
+        for gr in d_out[..rows * N].chunks_exact(N) {
             for (d, &g) in db3.iter_mut().zip(gr) {
                 *d += g;
             }

@@ -218,7 +218,8 @@ mod tests {
             head_small(hin, &wt, &b, &mut o1);
             head_small_body(hin, &wt, &b, &mut o2);
             assert_eq!(bits(&o1), bits(&o2), "head_small {n_out} x {hh}");
-            let d_out = randn(40000, rows * n_out, 1.0);
+            // one row of d_out more than h2 has: both read h2's rows only
+            let d_out = randn(40000, (rows + 1) * n_out, 1.0);
             let mut dz = [vec![0.0; rows * hh], vec![0.0; rows * hh]];
             let dw0 = randn(50000, n_out * hh, 0.1);
             let mut dwt = [dw0.clone(), dw0];
