@@ -8,8 +8,11 @@ use crate::real::Real;
 use crate::simd::{dispatch, Kernel};
 
 /// Blocks per rayon task. Fixed (independent of the thread count); results
-/// do not depend on it either, since worlds never interact.
-pub const CHUNK_BLOCKS: usize = 4;
+/// do not depend on it either, since worlds never interact. Eight rather
+/// than four: where constraint rows are rare (inverted_double_pendulum's
+/// slider limits), a chunk's worlds with rows fill one scratch block per
+/// eight blocks instead of one per four (measured in the README).
+pub const CHUNK_BLOCKS: usize = 8;
 
 /// What [`step_batch`] reports.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -36,7 +39,8 @@ impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<
     fn run(self) {
         // a model with rows: step-major over the chunk, so that the worlds
         // with rows share the solver's blocks, until a step in which they
-        // fill as many blocks as the chunk has (packing cannot pay:
+        // fill more than half the chunk's blocks (packing then saves too
+        // few solves to pay for stepping the chunk stage by stage:
         // contacts everywhere, say); the rest of the call runs chunk-major,
         // each block all its steps while it is in cache. The same bits
         // either way.
@@ -49,7 +53,7 @@ impl<R: Real, F: Fn(usize, usize, &mut Block<R>) + Sync> Kernel for ChunkKernel<
                 crate::forward::step_group(self.blocks, Some(&mut *sc));
                 s0 += 1;
                 let (lanes, _) = crate::forward::lanes_with_rows(self.blocks);
-                if lanes.div_ceil(R::LANES) >= self.blocks.len() {
+                if 2 * lanes.div_ceil(R::LANES) > self.blocks.len() {
                     break;
                 }
             }

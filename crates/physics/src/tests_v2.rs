@@ -454,7 +454,8 @@ fn packed_vs_alone<R: Real>(name: &str, lift: Option<usize>, steps: usize) -> us
     let f = fixture_v2(name);
     let m = from_fixture_v2(&f);
     let fx = FixtureV2::parse(&f.to_string()).unwrap();
-    let n = 4 * R::LANES + 5;
+    // more than one chunk, the last one partial
+    let n = (crate::CHUNK_BLOCKS + 1) * R::LANES + 5;
     let mk = || {
         let mut d = Data::<R>::new(&m, n).unwrap();
         for w in 0..n {
