@@ -32,6 +32,12 @@ pub struct GeomC<R: Real> {
     pub quat: [R; 4],
     /// `geom_quat == (1, 0, 0, 0)` exactly
     pub quat_identity: bool,
+    /// `geom_pos == body_ipos` exactly (a body not the world's): the
+    /// geom's position is the body's `xipos`, same bits
+    pub pos_inertial: bool,
+    /// `geom_quat == body_iquat` exactly (a body not the world's): the
+    /// geom's orientation is the body's `ximat`, same bits
+    pub quat_inertial: bool,
 }
 
 /// The primitive collision function of a candidate pair (`mjCOLLISIONFUNC`
@@ -507,7 +513,9 @@ pub fn make_frame<R: Real>(normal: [R; 3], tangent: [R; 3]) -> [R; 9] {
 ///
 /// mj_collision on lanes: for every candidate pair the bounding-sphere
 /// test (pairs without a plane) and the primitive, each filling its
-/// pair's slots; then each present contact's frame (mju_makeFrame).
+/// pair's slots; then each present contact's frame (mju_makeFrame). A slot
+/// absent in every lane of the block keeps its old `dist`, `pos` and
+/// `frame`: nothing reads them where `present` is off.
 #[inline(always)]
 pub fn collision<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for p in &c.pairs {
@@ -553,7 +561,14 @@ pub fn collision<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
             let Some(pr) = pr else { continue };
             let s = p.contact0 + k;
             let cn = &mut b.contact;
-            cn.present[s] = pr.on & !far;
+            let on = pr.on & !far;
+            cn.present[s] = on;
+            // an absent contact's values are read in no lane (every reader
+            // masks by `present`): where it is absent in every lane they
+            // keep what they held, and the frame is not built
+            if on.none() {
+                continue;
+            }
             cn.dist[s] = pr.dist;
             cn.pos[s] = pr.pos;
             cn.frame[s] = make_frame(pr.normal, pr.tangent);

@@ -486,6 +486,10 @@ impl<R: Real> Consts<R> {
                     pos_zero: m.geom_pos[g] == [0.0; 3],
                     quat: v4(m.geom_quat[g]),
                     quat_identity: m.geom_quat[g] == [1.0, 0.0, 0.0, 0.0],
+                    pos_inertial: m.geom_bodyid[g] != 0
+                        && m.geom_pos[g] == m.body_ipos[m.geom_bodyid[g]],
+                    quat_inertial: m.geom_bodyid[g] != 0
+                        && m.geom_quat[g] == m.body_iquat[m.geom_bodyid[g]],
                 })
                 .collect(),
             pairs: Vec::new(),

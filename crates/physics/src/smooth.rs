@@ -104,15 +104,21 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         b.xquat[i] = xquat;
         b.xmat[i] = xmat;
     }
+    // a geom in its body's inertial frame (one geom, inertia from it) takes
+    // `xipos` and `ximat`, computed by the same expressions above
     for (g, gc) in c.geom.iter().enumerate() {
         let bi = gc.body;
         b.geom_xpos[g] = if gc.pos_zero {
             b.xpos[bi]
+        } else if gc.pos_inertial {
+            b.xipos[bi]
         } else {
             add3(mat_vec3(&b.xmat[bi], gc.pos), b.xpos[bi])
         };
         b.geom_xmat[g] = if gc.quat_identity {
             b.xmat[bi]
+        } else if gc.quat_inertial {
+            b.ximat[bi]
         } else {
             quat2mat(quat_mul(b.xquat[bi], gc.quat))
         };

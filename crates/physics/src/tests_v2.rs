@@ -384,6 +384,63 @@ fn a_diverging_world_with_contacts_is_flagged_and_isolated() {
     }
 }
 
+/// A geom in its body's inertial frame takes the body's `xipos` and
+/// `ximat` in kinematics: the same bits as its own frame's expressions
+/// (`xpos + xmat geom_pos`, `xquat * geom_quat`), checked on every geom of
+/// the fixture models at their recorded states, f32 and f64 lanes.
+#[test]
+fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
+    fn check<R: Real>(name: &str) -> usize {
+        use crate::data::Data;
+        use crate::spatial::{add3, mat_vec3, quat2mat, quat_mul};
+        let f = fixture_v2(name);
+        let m = from_fixture_v2(&f);
+        let fx = FixtureV2::parse(&f.to_string()).unwrap();
+        let n = 2 * R::LANES + 3;
+        let mut d = Data::<R>::new(&m, n).unwrap();
+        for w in 0..n {
+            let c = &fx.cases[w % fx.cases.len()];
+            let t = (7 * w) % fx.nsteps;
+            d.set_world(w, &c.qpos[t], &c.qvel[t]);
+        }
+        crate::kinematics_batch(&mut d);
+        let cs = d.consts.clone();
+        let mut inertial = 0;
+        for b in &d.blocks {
+            for (g, gc) in cs.geom.iter().enumerate() {
+                let bi = gc.body;
+                let pos = add3(mat_vec3(&b.xmat[bi], gc.pos), b.xpos[bi]);
+                let mat = quat2mat(quat_mul(b.xquat[bi], gc.quat));
+                if !gc.pos_zero {
+                    inertial += gc.pos_inertial as usize;
+                    for (x, p) in b.geom_xpos[g].iter().zip(&pos) {
+                        for l in 0..R::LANES {
+                            let a: f64 = x.lane(l).into();
+                            let e: f64 = p.lane(l).into();
+                            assert_eq!(a.to_bits(), e.to_bits(), "{name} geom {g}");
+                        }
+                    }
+                }
+                if !gc.quat_identity {
+                    inertial += gc.quat_inertial as usize;
+                    for (x, p) in b.geom_xmat[g].iter().zip(&mat) {
+                        for l in 0..R::LANES {
+                            let a: f64 = x.lane(l).into();
+                            let e: f64 = p.lane(l).into();
+                            assert_eq!(a.to_bits(), e.to_bits(), "{name} geom {g}");
+                        }
+                    }
+                }
+            }
+        }
+        inertial
+    }
+    for name in ["ant", "half_cheetah", "inverted_double_pendulum", "hopper"] {
+        let n = check::<F32x16>(name) + check::<F64x8>(name);
+        assert!(n > 0, "{name}: no geom in its body's inertial frame");
+    }
+}
+
 /// A contact's rows hold zeros in every lane where they are absent (D, R,
 /// pos, imp and efc_J), also after the contact disappears from a whole
 /// block and stays away (its rows are then cleared once, not every step).
