@@ -26,6 +26,11 @@ pub struct JointC<R: Real> {
     pub pos_zero: bool,
     /// jnt_axis (body frame, unit)
     pub axis: [R; 3],
+    /// `xaxis` where it is a constant: a joint of a child of the world
+    /// body before any of its body's hinge or ball joints has turned the
+    /// frame (computed by kinematics' own expressions from the world
+    /// body's identity frame, so the same bits)
+    pub xaxis_static: Option<[R; 3]>,
     /// qpos0 of a hinge/slide coordinate
     pub qpos0: R,
     /// `qpos0 == 0` exactly (hinge/slide)
@@ -328,7 +333,7 @@ impl<R: Real> Consts<R> {
             let p = m.body_parentid[i];
             subtree[p] += subtree[i];
         }
-        let body = (0..m.nbody)
+        let body: Vec<BodyC<R>> = (0..m.nbody)
             .map(|i| BodyC {
                 parent: m.body_parentid[i],
                 root: m.body_rootid[i],
@@ -356,7 +361,7 @@ impl<R: Real> Consts<R> {
             .collect();
         let springs = !opt.disabled(disable::SPRING);
         let dampers = !opt.disabled(disable::DAMPER);
-        let jnt = (0..m.njnt)
+        let mut jnt: Vec<JointC<R>> = (0..m.njnt)
             .map(|j| {
                 let q = m.jnt_qposadr[j];
                 let one = matches!(m.jnt_type[j], JointType::Hinge | JointType::Slide);
@@ -367,6 +372,7 @@ impl<R: Real> Consts<R> {
                     pos: v3(m.jnt_pos[j]),
                     pos_zero: m.jnt_pos[j] == [0.0; 3],
                     axis: v3(m.jnt_axis[j]),
+                    xaxis_static: None,
                     qpos0: sp(if one { m.qpos0[q] } else { 0.0 }),
                     qpos0_zero: !one || m.qpos0[q] == 0.0,
                     stiffness: sp(m.jnt_stiffness[j]),
@@ -398,6 +404,27 @@ impl<R: Real> Consts<R> {
                 }
             })
             .collect();
+        // joints whose world axis is a constant (JointC::xaxis_static): in a
+        // child of the world body, up to and including its first hinge or
+        // ball joint, the frame is the body's fixed one
+        for bc in body.iter().skip(1) {
+            if bc.parent != 0 || bc.free {
+                continue;
+            }
+            let (z, one) = (R::default(), R::splat(1.0));
+            let q1 = [one, z, z, z];
+            let xq = if bc.quat_identity {
+                q1
+            } else {
+                crate::spatial::quat_mul(q1, bc.quat)
+            };
+            for jc in &mut jnt[bc.jntadr..bc.jntadr + bc.jntnum] {
+                jc.xaxis_static = Some(crate::spatial::rot_vec_quat(jc.axis, xq));
+                if jc.jtype != JointType::Slide {
+                    break;
+                }
+            }
+        }
         let dof_parentid: Vec<usize> = m
             .dof_parentid
             .iter()

@@ -134,7 +134,7 @@ impl<R: Real> Block<R> {
         eye[8] = R::splat(1.0);
         let q1 = [R::splat(1.0), z, z, z];
         let _ = nq;
-        Block {
+        let mut b = Block {
             time: vec![0.0; R::LANES],
             diverged: vec![false; R::LANES],
             qpos,
@@ -177,8 +177,10 @@ impl<R: Real> Block<R> {
             efc: crate::constraint::Efc::new(c),
             solver: crate::solver::SolverScratch::new(c),
             rk4: crate::integrate::Rk4Scratch::new(c),
-            consts,
-        }
+            consts: consts.clone(),
+        };
+        crate::smooth::world_geom_frames(c, &mut b);
+        b
     }
 
     /// The model constants this block was built with.

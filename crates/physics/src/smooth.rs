@@ -56,7 +56,10 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 } else {
                     add3(rot_vec_quat(jc.pos, xq), xp)
                 };
-                let xaxis = rot_vec_quat(jc.axis, xq);
+                let xaxis = match jc.xaxis_static {
+                    Some(a) => a,
+                    None => rot_vec_quat(jc.axis, xq),
+                };
                 match jc.jtype {
                     JointType::Slide => {
                         let q = if jc.qpos0_zero {
@@ -104,24 +107,58 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         b.xquat[i] = xquat;
         b.xmat[i] = xmat;
     }
-    // a geom in its body's inertial frame (one geom, inertia from it) takes
-    // `xipos` and `ximat`, computed by the same expressions above
+    // the world body's geoms never move: their frames were set once, by
+    // [`world_geom_frames`] when the block was built
     for (g, gc) in c.geom.iter().enumerate() {
-        let bi = gc.body;
-        b.geom_xpos[g] = if gc.pos_zero {
-            b.xpos[bi]
-        } else if gc.pos_inertial {
-            b.xipos[bi]
-        } else {
-            add3(mat_vec3(&b.xmat[bi], gc.pos), b.xpos[bi])
-        };
-        b.geom_xmat[g] = if gc.quat_identity {
-            b.xmat[bi]
-        } else if gc.quat_inertial {
-            b.ximat[bi]
-        } else {
-            quat2mat(quat_mul(b.xquat[bi], gc.quat))
-        };
+        if gc.body == 0 {
+            continue;
+        }
+        let (pos, mat) = geom_frame(gc, b);
+        b.geom_xpos[g] = pos;
+        b.geom_xmat[g] = mat;
+    }
+}
+
+/// A geom's `geom_xpos` and `geom_xmat` from its body's frames (those of
+/// [`kinematics`]). A geom in its body's inertial frame (one geom, inertia
+/// from it) takes `xipos` and `ximat`, computed by the same expressions.
+#[inline(always)]
+fn geom_frame<R: Real>(gc: &crate::collision::GeomC<R>, b: &Block<R>) -> ([R; 3], [R; 9]) {
+    let bi = gc.body;
+    let pos = if gc.pos_zero {
+        b.xpos[bi]
+    } else if gc.pos_inertial {
+        b.xipos[bi]
+    } else {
+        add3(mat_vec3(&b.xmat[bi], gc.pos), b.xpos[bi])
+    };
+    let mat = if gc.quat_identity {
+        b.xmat[bi]
+    } else if gc.quat_inertial {
+        b.ximat[bi]
+    } else {
+        quat2mat(quat_mul(b.xquat[bi], gc.quat))
+    };
+    (pos, mat)
+}
+
+/// The frames of the world body's geoms, which [`kinematics`] leaves as
+/// they are: set once for a new block (the world body's frame is the
+/// identity, as [`kinematics`] writes it, so these are its bits).
+pub(crate) fn world_geom_frames<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
+    let z = R::default();
+    let one = R::splat(1.0);
+    b.xpos[0] = [z; 3];
+    b.xquat[0] = [one, z, z, z];
+    b.xmat[0] = [one, z, z, z, one, z, z, z, one];
+    b.xipos[0] = [z; 3];
+    b.ximat[0] = b.xmat[0];
+    for (g, gc) in c.geom.iter().enumerate() {
+        if gc.body == 0 {
+            let (pos, mat) = geom_frame(gc, b);
+            b.geom_xpos[g] = pos;
+            b.geom_xmat[g] = mat;
+        }
     }
 }
 

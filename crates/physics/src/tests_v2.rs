@@ -385,9 +385,11 @@ fn a_diverging_world_with_contacts_is_flagged_and_isolated() {
 }
 
 /// A geom in its body's inertial frame takes the body's `xipos` and
-/// `ximat` in kinematics: the same bits as its own frame's expressions
-/// (`xpos + xmat geom_pos`, `xquat * geom_quat`), checked on every geom of
-/// the fixture models at their recorded states, f32 and f64 lanes.
+/// `ximat` in kinematics, a world body's geom keeps the frame its block was
+/// built with, and a joint whose world axis is a constant takes the axis
+/// computed once: the same bits as the general expressions (`xpos + xmat
+/// geom_pos`, `xquat * geom_quat`, `xquat axis`), checked on every geom and
+/// joint of the fixture models at their recorded states, f32 and f64 lanes.
 #[test]
 fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
     fn check<R: Real>(name: &str) -> usize {
@@ -432,6 +434,35 @@ fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
                     }
                 }
             }
+        }
+        // joints whose world axis is a constant: the runtime expression's bits
+        let mut fixed = 0;
+        for b in &d.blocks {
+            for bc in cs.body.iter().skip(1) {
+                let xq = if bc.quat_identity {
+                    b.xquat[bc.parent]
+                } else {
+                    quat_mul(b.xquat[bc.parent], bc.quat)
+                };
+                for j in bc.jntadr..bc.jntadr + bc.jntnum {
+                    let Some(a) = cs.jnt[j].xaxis_static else {
+                        continue;
+                    };
+                    fixed += 1;
+                    let e = crate::spatial::rot_vec_quat(cs.jnt[j].axis, xq);
+                    for ((x, y), z) in a.iter().zip(&e).zip(&b.xaxis[j]) {
+                        for l in 0..R::LANES {
+                            let (x, y, z): (f64, f64, f64) =
+                                (x.lane(l).into(), y.lane(l).into(), z.lane(l).into());
+                            assert_eq!(x.to_bits(), y.to_bits(), "{name} joint {j}");
+                            assert_eq!(x.to_bits(), z.to_bits(), "{name} joint {j}");
+                        }
+                    }
+                }
+            }
+        }
+        if name != "ant" {
+            assert!(fixed > 0, "{name}: no joint with a constant axis");
         }
         inertial
     }
