@@ -18,13 +18,7 @@ use crate::spatial::*;
 /// inertial frame (`body_ipos`, `body_iquat`).
 #[inline(always)]
 pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
-    let z = R::default();
-    let one = R::splat(1.0);
-    b.xpos[0] = [z; 3];
-    b.xquat[0] = [one, z, z, z];
-    b.xmat[0] = [one, z, z, z, one, z, z, z, one];
-    b.xipos[0] = [z; 3];
-    b.ximat[0] = b.xmat[0];
+    world_body_frame(b);
     for i in 1..c.nbody {
         let bc = &c.body[i];
         let p = bc.parent;
@@ -119,6 +113,19 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     }
 }
 
+/// The world body's frame (the identity), as [`kinematics`] and
+/// [`world_geom_frames`] both write it.
+#[inline(always)]
+fn world_body_frame<R: Real>(b: &mut Block<R>) {
+    let z = R::default();
+    let one = R::splat(1.0);
+    b.xpos[0] = [z; 3];
+    b.xquat[0] = [one, z, z, z];
+    b.xmat[0] = [one, z, z, z, one, z, z, z, one];
+    b.xipos[0] = [z; 3];
+    b.ximat[0] = b.xmat[0];
+}
+
 /// A geom's `geom_xpos` and `geom_xmat` from its body's frames (those of
 /// [`kinematics`]). A geom in its body's inertial frame (one geom, inertia
 /// from it) takes `xipos` and `ximat`, computed by the same expressions.
@@ -146,13 +153,7 @@ fn geom_frame<R: Real>(gc: &crate::collision::GeomC<R>, b: &Block<R>) -> ([R; 3]
 /// they are: set once for a new block (the world body's frame is the
 /// identity, as [`kinematics`] writes it, so these are its bits).
 pub(crate) fn world_geom_frames<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
-    let z = R::default();
-    let one = R::splat(1.0);
-    b.xpos[0] = [z; 3];
-    b.xquat[0] = [one, z, z, z];
-    b.xmat[0] = [one, z, z, z, one, z, z, z, one];
-    b.xipos[0] = [z; 3];
-    b.ximat[0] = b.xmat[0];
+    world_body_frame(b);
     for (g, gc) in c.geom.iter().enumerate() {
         if gc.body == 0 {
             let (pos, mat) = geom_frame(gc, b);

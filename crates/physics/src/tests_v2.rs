@@ -392,6 +392,14 @@ fn a_diverging_world_with_contacts_is_flagged_and_isolated() {
 /// joint of the fixture models at their recorded states, f32 and f64 lanes.
 #[test]
 fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
+    fn same_bits<R: Real>(a: &[R], e: &[R], what: &str) {
+        for (x, y) in a.iter().zip(e) {
+            for l in 0..R::LANES {
+                let (x, y): (f64, f64) = (x.lane(l).into(), y.lane(l).into());
+                assert_eq!(x.to_bits(), y.to_bits(), "{what}");
+            }
+        }
+    }
     fn check<R: Real>(name: &str) -> usize {
         use crate::data::Data;
         use crate::spatial::{add3, mat_vec3, quat2mat, quat_mul};
@@ -415,23 +423,11 @@ fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
                 let mat = quat2mat(quat_mul(b.xquat[bi], gc.quat));
                 if !gc.pos_zero {
                     inertial += gc.pos_inertial as usize;
-                    for (x, p) in b.geom_xpos[g].iter().zip(&pos) {
-                        for l in 0..R::LANES {
-                            let a: f64 = x.lane(l).into();
-                            let e: f64 = p.lane(l).into();
-                            assert_eq!(a.to_bits(), e.to_bits(), "{name} geom {g}");
-                        }
-                    }
+                    same_bits(&b.geom_xpos[g], &pos, &format!("{name} geom {g}"));
                 }
                 if !gc.quat_identity {
                     inertial += gc.quat_inertial as usize;
-                    for (x, p) in b.geom_xmat[g].iter().zip(&mat) {
-                        for l in 0..R::LANES {
-                            let a: f64 = x.lane(l).into();
-                            let e: f64 = p.lane(l).into();
-                            assert_eq!(a.to_bits(), e.to_bits(), "{name} geom {g}");
-                        }
-                    }
+                    same_bits(&b.geom_xmat[g], &mat, &format!("{name} geom {g}"));
                 }
             }
         }
@@ -450,14 +446,8 @@ fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
                     };
                     fixed += 1;
                     let e = crate::spatial::rot_vec_quat(cs.jnt[j].axis, xq);
-                    for ((x, y), z) in a.iter().zip(&e).zip(&b.xaxis[j]) {
-                        for l in 0..R::LANES {
-                            let (x, y, z): (f64, f64, f64) =
-                                (x.lane(l).into(), y.lane(l).into(), z.lane(l).into());
-                            assert_eq!(x.to_bits(), y.to_bits(), "{name} joint {j}");
-                            assert_eq!(x.to_bits(), z.to_bits(), "{name} joint {j}");
-                        }
-                    }
+                    same_bits(&a, &e, &format!("{name} joint {j}"));
+                    same_bits(&a, &b.xaxis[j], &format!("{name} joint {j}"));
                 }
             }
         }
