@@ -318,12 +318,32 @@ fn clip<R: Real>(x: R, lo: R, hi: R) -> R {
 }
 
 /// mjraw_PlaneSphere: a sphere of radius `r` at `p2` against the plane
-/// `(p1, m1)`.
-#[inline(always)]
+/// `(p1, m1)`. [`collision`] calls its two halves, so that it can stop
+/// after the first where no lane is within reach.
+#[cfg(test)]
 fn plane_sphere<R: Real>(margin: R, p1: [R; 3], m1: &[R; 9], p2: [R; 3], r: R) -> Pre<R> {
+    let (cdist, on) = plane_sphere_test(margin, p1, m1, p2, r);
+    plane_sphere_finish(m1, p2, r, cdist, on)
+}
+
+/// [`plane_sphere`]'s first half: the centre's distance to the plane and
+/// the lanes in which the sphere is within the margin.
+#[inline(always)]
+fn plane_sphere_test<R: Real>(
+    margin: R,
+    p1: [R; 3],
+    m1: &[R; 9],
+    p2: [R; 3],
+    r: R,
+) -> (R, R::Mask) {
+    let cdist = dot3(sub3(p2, p1), zaxis(m1));
+    (cdist, !cdist.gt_mask(margin + r))
+}
+
+/// [`plane_sphere`]'s second half, from [`plane_sphere_test`]'s result.
+#[inline(always)]
+fn plane_sphere_finish<R: Real>(m1: &[R; 9], p2: [R; 3], r: R, cdist: R, on: R::Mask) -> Pre<R> {
     let normal = zaxis(m1);
-    let cdist = dot3(sub3(p2, p1), normal);
-    let on = !cdist.gt_mask(margin + r);
     let dist = cdist - r;
     let half = R::splat(0.5);
     let pos = add3(p2, scl3(normal, -dist * half - r));
@@ -515,7 +535,9 @@ pub fn make_frame<R: Real>(normal: [R; 3], tangent: [R; 3]) -> [R; 9] {
 /// test (pairs without a plane) and the primitive, each filling its
 /// pair's slots; then each present contact's frame (mju_makeFrame). A slot
 /// absent in every lane of the block keeps its old `dist`, `pos` and
-/// `frame`: nothing reads them where `present` is off.
+/// `frame`: nothing reads them where `present` is off. So a pair out of
+/// reach in every lane (beyond its bounding spheres, or a sphere or both
+/// capsule ends beyond a plane's margin) only clears its slots' `present`.
 #[inline(always)]
 pub fn collision<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for p in &c.pairs {
@@ -524,15 +546,48 @@ pub fn collision<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
         let (m1, m2) = (b.geom_xmat[g1], b.geom_xmat[g2]);
         let mg = p.margin_gap;
         let mut pre: [Option<Pre<R>>; 2] = [None, None];
+        // a pair within reach in no lane of the block fills no slot (its
+        // slots' other values are read in no lane, see below)
+        let skip = |b: &mut Block<R>| {
+            for k in 0..p.kind.max_contacts() {
+                b.contact.present[p.contact0 + k] = R::Mask::NONE;
+            }
+        };
+        // bounding spheres (mj_filterSphere; planes are infinite)
+        let plane = p.kind == PairKind::PlaneSphere || p.kind == PairKind::PlaneCapsule;
+        let far = if plane {
+            R::Mask::NONE
+        } else {
+            let d = sub3(p1, p2);
+            dot3(d, d).gt_mask(p.bound * p.bound)
+        };
+        if (!far).none() {
+            skip(b);
+            continue;
+        }
         match p.kind {
             PairKind::PlaneSphere => {
-                pre[0] = Some(plane_sphere(mg, p1, &m1, p2, p.size2[0]));
+                let r = p.size2[0];
+                let (cdist, on) = plane_sphere_test(mg, p1, &m1, p2, r);
+                if on.none() {
+                    skip(b);
+                    continue;
+                }
+                pre[0] = Some(plane_sphere_finish(&m1, p2, r, cdist, on));
             }
             PairKind::PlaneCapsule => {
                 let axis = zaxis(&m2);
                 let seg = scl3(axis, p.size2[1]);
-                let mut a = plane_sphere(mg, p1, &m1, add3(p2, seg), p.size2[0]);
-                let mut bb = plane_sphere(mg, p1, &m1, sub3(p2, seg), p.size2[0]);
+                let r = p.size2[0];
+                let (ea, eb) = (add3(p2, seg), sub3(p2, seg));
+                let (ca, on_a) = plane_sphere_test(mg, p1, &m1, ea, r);
+                let (cb, on_b) = plane_sphere_test(mg, p1, &m1, eb, r);
+                if (on_a | on_b).none() {
+                    skip(b);
+                    continue;
+                }
+                let mut a = plane_sphere_finish(&m1, ea, r, ca, on_a);
+                let mut bb = plane_sphere_finish(&m1, eb, r, cb, on_b);
                 a.tangent = axis;
                 bb.tangent = axis;
                 pre = [Some(a), Some(bb)];
@@ -550,13 +605,6 @@ pub fn collision<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 pre = [Some(a), Some(bb)];
             }
         }
-        // bounding spheres (mj_filterSphere; planes are infinite)
-        let far = if p.kind == PairKind::PlaneSphere || p.kind == PairKind::PlaneCapsule {
-            R::Mask::NONE
-        } else {
-            let d = sub3(p1, p2);
-            dot3(d, d).gt_mask(p.bound * p.bound)
-        };
         for (k, pr) in pre.iter().enumerate() {
             let Some(pr) = pr else { continue };
             let s = p.contact0 + k;

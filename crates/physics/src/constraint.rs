@@ -20,7 +20,7 @@
 //! changes no lane's bits. Read in order, a world's present rows are exactly
 //! MuJoCo's `efc_*` arrays of that world.
 
-use crate::consts::{Consts, RowC, RowKind, MINVAL};
+use crate::consts::{powr, Consts, RowC, RowKind, MINVAL};
 use crate::data::Block;
 use crate::real::{Mask, Real};
 use crate::spatial::{normalize3, normalize4, quat2vel};
@@ -101,28 +101,6 @@ impl<R: Real> Efc<R> {
     }
 }
 
-/// getimpedance's `power(a, e)`: `a` for e = 1, `a * a` for e = 2, other
-/// (integer) powers by repeated multiplication (`Model::check_supported`
-/// refuses non-integer `solimp` powers).
-#[inline(always)]
-fn powr<R: Real>(a: R, e: f64) -> R {
-    if e == 1.0 {
-        a
-    } else if e == 2.0 {
-        a * a
-    } else {
-        let n = e as i64;
-        if n <= 0 {
-            return R::splat(1.0);
-        }
-        let mut r = a;
-        for _ in 1..n {
-            r *= a;
-        }
-        r
-    }
-}
-
 /// getimpedance: the impedance at violation `pos` with margin `margin`
 /// (the sigmoid of solimp: `dmin` at 0, `dmax` beyond `width`).
 #[inline(always)]
@@ -138,12 +116,9 @@ fn impedance<R: Real>(row: &crate::consts::RowC<R>, pos: R, margin: R) -> R {
     let y = if p == 1.0 {
         x
     } else {
-        // below the midpoint: a x^p with a = 1 / mid^(p-1)
-        let a = one / powr(s[3], p - 1.0);
-        let y_lo = a * powr(x, p);
-        // above: 1 - b (1-x)^p with b = 1 / (1-mid)^(p-1)
-        let b = one / powr(one - s[3], p - 1.0);
-        let y_hi = one - b * powr(one - x, p);
+        // below the midpoint: a x^p, above: 1 - b (1-x)^p
+        let y_lo = row.imp_a * powr(x, p);
+        let y_hi = one - row.imp_b * powr(one - x, p);
         R::blend(x.le_mask(s[3]), y_lo, y_hi)
     };
     let imp = s[0] + y * (s[1] - s[0]);
@@ -191,11 +166,19 @@ pub fn make_constraint<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 (d, d.lt_mask(row.margin))
             }
         };
+        e.present[r] = present;
+        if present.none() {
+            // absent in every lane: the values the blends below give
+            e.pos[r] = z;
+            e.imp[r] = z;
+            e.R[r] = z;
+            e.D[r] = z;
+            continue;
+        }
         let imp = impedance(row, pos, row.margin);
         // mju_max(mjMINVAL, (1 - imp) diagApprox / imp)
         let rr = (one - imp) * row.diag_a / imp;
         let rr = R::blend(minval.ge_mask(rr), minval, rr);
-        e.present[r] = present;
         e.any |= present;
         e.pos[r] = R::blend(present, pos, z);
         e.imp[r] = R::blend(present, imp, z);

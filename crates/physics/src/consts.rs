@@ -31,6 +31,9 @@ pub struct JointC<R: Real> {
     /// frame (computed by kinematics' own expressions from the world
     /// body's identity frame, so the same bits)
     pub xaxis_static: Option<[R; 3]>,
+    /// `Some(k)` where `jnt_axis` is exactly the unit vector `e_k` (a hinge
+    /// or slide joint): kinematics skips the products by its zeros
+    pub axis_unit: Option<usize>,
     /// qpos0 of a hinge/slide coordinate
     pub qpos0: R,
     /// `qpos0 == 0` exactly (hinge/slide)
@@ -146,6 +149,39 @@ impl RowKind {
     }
 }
 
+/// getimpedance's `power(a, e)`: `a` for e = 1, `a * a` for e = 2, other
+/// (integer) powers by repeated multiplication (`Model::check_supported`
+/// refuses non-integer `solimp` powers).
+#[inline(always)]
+pub(crate) fn powr<R: Real>(a: R, e: f64) -> R {
+    if e == 1.0 {
+        a
+    } else if e == 2.0 {
+        a * a
+    } else {
+        let n = e as i64;
+        if n <= 0 {
+            return R::splat(1.0);
+        }
+        let mut r = a;
+        for _ in 1..n {
+            r *= a;
+        }
+        r
+    }
+}
+
+/// getimpedance's sigmoid coefficients, constants of `solimp`: `a = 1 /
+/// mid^(p-1)` below the midpoint `mid = solimp[3]`, `b = 1 / (1 -
+/// mid)^(p-1)` above it (`p = solimp[4]`), by `constraint::impedance`'s own operations.
+pub(crate) fn impedance_coefs<R: Real>(solimp: &[R; 5], p: f64) -> (R, R) {
+    let one = R::splat(1.0);
+    (
+        one / powr(solimp[3], p - 1.0),
+        one / powr(one - solimp[3], p - 1.0),
+    )
+}
+
 /// One possible constraint row of the model, in MuJoCo's order (friction
 /// loss rows by dof, then limit rows by joint, lower side first). A row's
 /// Jacobian is `jac` at dof `dof` (hinge/slide limits and friction loss
@@ -188,6 +224,11 @@ pub struct RowC<R: Real> {
     pub imp_flat: R,
     /// solimp[4], the sigmoid's power (1 = linear)
     pub power: f64,
+    /// the sigmoid's coefficients below and above its midpoint
+    /// (`constraint::impedance_coefs`)
+    pub imp_a: R,
+    /// see `imp_a`
+    pub imp_b: R,
     /// `diagApprox`: dof_invweight0 of the row's dof (a contact row: see
     /// [`ContactC`], which computes its `R`)
     pub diag_a: R,
@@ -373,6 +414,15 @@ impl<R: Real> Consts<R> {
                     pos_zero: m.jnt_pos[j] == [0.0; 3],
                     axis: v3(m.jnt_axis[j]),
                     xaxis_static: None,
+                    axis_unit: if one {
+                        (0..3).find(|&k| {
+                            let mut e = [0.0; 3];
+                            e[k] = 1.0;
+                            m.jnt_axis[j] == e
+                        })
+                    } else {
+                        None
+                    },
                     qpos0: sp(if one { m.qpos0[q] } else { 0.0 }),
                     qpos0_zero: !one || m.qpos0[q] == 0.0,
                     stiffness: sp(m.jnt_stiffness[j]),
@@ -582,6 +632,8 @@ impl<R: Real> Consts<R> {
                 imp_is_flat: solimp[0] == solimp[1] || solimp[2] <= MINVAL,
                 imp_flat: sp(0.5 * (solimp[0] + solimp[1])),
                 power: solimp[4],
+                imp_a: impedance_coefs(&solimp.map(sp), solimp[4]).0,
+                imp_b: impedance_coefs(&solimp.map(sp), solimp[4]).1,
                 diag_a: sp(sc.dof_invweight0[dof]),
                 contact: 0,
                 chain: Vec::new(),
@@ -778,6 +830,8 @@ impl<R: Real> Consts<R> {
                         imp_is_flat: rsolimp[0] == rsolimp[1] || rsolimp[2] <= MINVAL,
                         imp_flat: sp(0.5 * (rsolimp[0] + rsolimp[1])),
                         power: rsolimp[4],
+                        imp_a: impedance_coefs(&rsolimp.map(sp), rsolimp[4]).0,
+                        imp_b: impedance_coefs(&rsolimp.map(sp), rsolimp[4]).1,
                         diag_a: sp(diag),
                         contact: slot,
                         chain: chain.clone(),

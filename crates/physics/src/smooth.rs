@@ -15,7 +15,9 @@ use crate::spatial::*;
 /// and its `body_pos`/`body_quat` offset, then its joints in order (hinge:
 /// rotation `qpos - qpos0` about the axis through the anchor; slide:
 /// translation along the axis), the quaternion renormalised, then the
-/// inertial frame (`body_ipos`, `body_iquat`).
+/// inertial frame (`body_ipos`, `body_iquat`). A joint axis that is a unit
+/// vector `e_k` skips the products by its zeros ([`quat_mul_unit`],
+/// [`rot_unit_quat`]): the same values, an exact zero's sign aside.
 #[inline(always)]
 pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     world_body_frame(b);
@@ -50,9 +52,10 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 } else {
                     add3(rot_vec_quat(jc.pos, xq), xp)
                 };
-                let xaxis = match jc.xaxis_static {
-                    Some(a) => a,
-                    None => rot_vec_quat(jc.axis, xq),
+                let xaxis = match (jc.xaxis_static, jc.axis_unit) {
+                    (Some(a), _) => a,
+                    (None, Some(k)) => rot_unit_quat(k, xq),
+                    (None, None) => rot_vec_quat(jc.axis, xq),
                 };
                 match jc.jtype {
                     JointType::Slide => {
@@ -64,18 +67,29 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                         xp = add3(xp, scl3(xaxis, q));
                     }
                     JointType::Hinge | JointType::Ball => {
-                        let qloc = if jc.jtype == JointType::Ball {
+                        if jc.jtype == JointType::Ball {
                             let a = jc.qposadr;
-                            normalize4([b.qpos[a], b.qpos[a + 1], b.qpos[a + 2], b.qpos[a + 3]])
+                            let qloc = normalize4([
+                                b.qpos[a],
+                                b.qpos[a + 1],
+                                b.qpos[a + 2],
+                                b.qpos[a + 3],
+                            ]);
+                            xq = quat_mul(xq, qloc);
                         } else {
                             let q = if jc.qpos0_zero {
                                 b.qpos[jc.qposadr]
                             } else {
                                 b.qpos[jc.qposadr] - jc.qpos0
                             };
-                            axis_angle_quat(jc.axis, q)
-                        };
-                        xq = quat_mul(xq, qloc);
+                            xq = match jc.axis_unit {
+                                Some(k) => {
+                                    let (s, c) = (q * R::splat(0.5)).sin_cos();
+                                    quat_mul_unit(xq, k, c, s)
+                                }
+                                None => quat_mul(xq, axis_angle_quat(jc.axis, q)),
+                            };
+                        }
                         xp = if jc.pos_zero {
                             xanchor
                         } else {

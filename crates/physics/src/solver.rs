@@ -71,8 +71,9 @@ pub struct SolverScratch<R: Real> {
     pub Jaref: Vec<R>,
     /// `J search` per row
     pub Jv: Vec<R>,
-    /// the line search's quadratic coefficients, 3 per row
-    pub quad: Vec<R>,
+    /// the line search's rows other than friction loss, packed in row
+    /// order (capacity: every row, so filling it never allocates)
+    pub ls_rows: Vec<LsRow<R>>,
     /// the Hessian `M + J' D J`, factorised (nM, qM's layout)
     pub H: Vec<R>,
     /// 1 / diag of the Hessian factor (nv)
@@ -107,7 +108,7 @@ impl<R: Real> SolverScratch<R> {
             search: vec![z; nv],
             Jaref: vec![z; nr],
             Jv: vec![z; nr],
-            quad: vec![z; 3 * nr],
+            ls_rows: Vec::with_capacity(nr),
             H: vec![z; nm],
             Hdiaginv: vec![z; if nr > 0 { nv } else { 0 }],
             niter: vec![0; R::LANES],
@@ -138,6 +139,27 @@ impl<R: Real> Pnt<R> {
             d1: R::blend(mask, a.d1, b.d1),
         }
     }
+}
+
+/// One quadratic row (a limit or contact row) as the line search reads it
+/// at every point: `Jaref` and `J search` at the start of the search and
+/// PrimalPrepare's quadratic coefficients. Where the row is absent in a
+/// lane, `a0`, `q1`, `q2` and `cost0` hold `+0` there, so that the lane adds
+/// exactly the `+0` it would add with the presence mask applied.
+#[derive(Clone, Copy, Debug)]
+pub struct LsRow<R: Real> {
+    /// `Jaref` at `alpha = 0`
+    start: R,
+    /// `J search`
+    dir: R,
+    /// `q0 - cost0`: what the constant coefficient gains where the row is active
+    a0: R,
+    /// the linear coefficient `Jv D Jaref`
+    q1: R,
+    /// the quadratic coefficient `0.5 Jv D Jv`
+    q2: R,
+    /// the row's cost at `alpha = 0` (`q0` where `Jaref < 0`, else 0)
+    cost0: R,
 }
 
 /// The dofs and rows one solve works on, and its scale.
@@ -327,6 +349,8 @@ fn update_mgrad<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
 struct Prep<R: Real> {
     quad_gauss: [R; 3],
     g1_mag: R,
+    /// the island's leading friction loss rows (the rest are in `ls_rows`)
+    nfric: usize,
 }
 
 /// PrimalEval at per-lane step `alpha`; with `MAG` also the sum of the
@@ -351,43 +375,40 @@ fn eval<R: Real, const MAG: bool>(
     let mut mag = prep.g1_mag;
     let e = &b.efc;
     let sv = &b.solver;
-    for &r in isl.rows {
+    // friction loss rows lead the island's rows (MuJoCo's row order)
+    for &r in &isl.rows[..prep.nfric] {
         let pm = e.present[r];
         let row = &c.rows[r];
         let start = sv.Jaref[r];
         let dir = sv.Jv[r];
         let x = start + alpha * dir;
-        match row.kind {
-            RowKind::FrictionDof => {
-                let f = row.frictionloss;
-                let d = e.D[r];
-                let rf = e.R[r] * f;
-                let dc = friction_cost_dif(start, x, f, rf, d);
-                let inside = (-rf).lt_mask(x) & x.lt_mask(rf);
-                let neg = !inside & x.le_mask(-rf);
-                let dd0 = R::blend(inside, d * x * dir, R::blend(neg, -f * dir, f * dir));
-                let dd1 = R::blend(inside, d * dir * dir, z);
-                if floor_on {
-                    let m_in = (d * dir).abs() * (start.abs() + (alpha * dir).abs());
-                    mag += R::blend(pm, R::blend(inside, m_in, (f * dir).abs()), z);
-                }
-                cost += R::blend(pm, dc, z);
-                d0 += R::blend(pm, dd0, z);
-                d1 += R::blend(pm, dd1, z);
-            }
-            _ => {
-                let q = &sv.quad[3 * r..3 * r + 3];
-                let cost0 = R::blend(start.lt_mask(z), q[0], z);
-                let act = pm & x.lt_mask(z);
-                qt[0] += R::blend(act, q[0] - cost0, z);
-                qt[1] += R::blend(act, q[1], z);
-                if floor_on {
-                    mag += R::blend(act, q[1].abs(), z);
-                }
-                qt[2] += R::blend(act, q[2], z);
-                cost -= R::blend(pm & !act, cost0, z);
-            }
+        let f = row.frictionloss;
+        let d = e.D[r];
+        let rf = e.R[r] * f;
+        let dc = friction_cost_dif(start, x, f, rf, d);
+        let inside = (-rf).lt_mask(x) & x.lt_mask(rf);
+        let neg = !inside & x.le_mask(-rf);
+        let dd0 = R::blend(inside, d * x * dir, R::blend(neg, -f * dir, f * dir));
+        let dd1 = R::blend(inside, d * dir * dir, z);
+        if floor_on {
+            let m_in = (d * dir).abs() * (start.abs() + (alpha * dir).abs());
+            mag += R::blend(pm, R::blend(inside, m_in, (f * dir).abs()), z);
         }
+        cost += R::blend(pm, dc, z);
+        d0 += R::blend(pm, dd0, z);
+        d1 += R::blend(pm, dd1, z);
+    }
+    // then the quadratic rows, packed (absent lanes hold +0)
+    for q in &sv.ls_rows {
+        let x = q.start + alpha * q.dir;
+        let act = x.lt_mask(z);
+        qt[0] += R::blend(act, q.a0, z);
+        qt[1] += R::blend(act, q.q1, z);
+        if floor_on {
+            mag += R::blend(act, q.q1.abs(), z);
+        }
+        qt[2] += R::blend(act, q.q2, z);
+        cost -= R::blend(!act, q.cost0, z);
     }
     cost += alpha * alpha * qt[2] + alpha * qt[1] + qt[0];
     d0 += two * alpha * qt[2] + qt[1];
@@ -481,19 +502,39 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
         Prep {
             quad_gauss: [z, g1, g2],
             g1_mag,
+            nfric: 0,
         }
     };
     {
         let sv = &mut b.solver;
+        sv.ls_rows.clear();
         for &r in isl.rows {
+            if c.rows[r].kind == RowKind::FrictionDof {
+                debug_assert!(sv.ls_rows.is_empty(), "friction rows lead");
+                continue;
+            }
             let d = b.efc.D[r];
+            let pm = b.efc.present[r];
             let (jaref, jv) = (sv.Jaref[r], sv.Jv[r]);
             let dj0 = d * jaref;
-            sv.quad[3 * r] = half * (jaref * dj0);
-            sv.quad[3 * r + 1] = jv * dj0;
-            sv.quad[3 * r + 2] = half * (jv * d * jv);
+            let q0 = half * (jaref * dj0);
+            let q1 = jv * dj0;
+            let q2 = half * (jv * d * jv);
+            let cost0 = R::blend(jaref.lt_mask(z), q0, z);
+            sv.ls_rows.push(LsRow {
+                start: jaref,
+                dir: jv,
+                a0: R::blend(pm, q0 - cost0, z),
+                q1: R::blend(pm, q1, z),
+                q2: R::blend(pm, q2, z),
+                cost0: R::blend(pm, cost0, z),
+            });
         }
     }
+    let prep = Prep {
+        nfric: isl.rows.len() - b.solver.ls_rows.len(),
+        ..prep
+    };
 
     let mut done = !on;
 

@@ -114,6 +114,52 @@ pub fn normalize4<R: Real>(q: [R; 4]) -> [R; 4] {
     ]
 }
 
+/// [`rot_vec_quat`] of the unit vector `e_k`, without the products by its
+/// zeros: the same value (an exact zero may differ in sign).
+#[inline(always)]
+pub fn rot_unit_quat<R: Real>(k: usize, q: [R; 4]) -> [R; 3] {
+    let u = [q[1], q[2], q[3]];
+    // t = q0 e_k + u x e_k
+    let t = match k {
+        0 => [q[0], u[2], -u[1]],
+        1 => [-u[2], q[0], u[0]],
+        _ => [u[1], -u[0], q[0]],
+    };
+    let c = cross3(u, t);
+    let two = R::splat(2.0);
+    let mut r = [two * c[0], two * c[1], two * c[2]];
+    r[k] = R::splat(1.0) + r[k];
+    r
+}
+
+/// `quat_mul(a, (c, s e_k))`: a quaternion times the rotation about the
+/// unit axis `e_k` with `cos(angle/2) = c`, `sin(angle/2) = s` (what
+/// [`axis_angle_quat`] gives), without the products by its zeros: the
+/// same value (an exact zero may differ in sign).
+#[inline(always)]
+pub fn quat_mul_unit<R: Real>(a: [R; 4], k: usize, c: R, s: R) -> [R; 4] {
+    match k {
+        0 => [
+            a[0] * c - a[1] * s,
+            a[0] * s + a[1] * c,
+            a[2] * c + a[3] * s,
+            a[3] * c - a[2] * s,
+        ],
+        1 => [
+            a[0] * c - a[2] * s,
+            a[1] * c - a[3] * s,
+            a[0] * s + a[2] * c,
+            a[1] * s + a[3] * c,
+        ],
+        _ => [
+            a[0] * c - a[3] * s,
+            a[1] * c + a[2] * s,
+            a[2] * c - a[1] * s,
+            a[0] * s + a[3] * c,
+        ],
+    }
+}
+
 /// `(cos(a/2), axis sin(a/2))` (mju_axisAngle2Quat)
 #[inline(always)]
 pub fn axis_angle_quat<R: Real>(axis: [R; 3], angle: R) -> [R; 4] {
@@ -351,6 +397,60 @@ mod tests {
     /// ulps between two f64 values of the same sign
     fn ulps(a: f64, b: f64) -> u64 {
         (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    #[test]
+    fn unit_axis_rotations_are_the_general_ones() {
+        // rot_unit_quat and quat_mul_unit against rot_vec_quat and
+        // quat_mul with axis_angle_quat: the same bits, but for the sign
+        // of an exact zero
+        fn same<const N: usize>(a: [f64; N], b: [f64; N], what: &str) {
+            for (x, y) in a.iter().zip(&b) {
+                assert!(
+                    x.to_bits() == y.to_bits() || (*x == 0.0 && *y == 0.0),
+                    "{what}: {a:?} {b:?}"
+                );
+            }
+        }
+        let mut x = 0.37f64;
+        let mut next = || {
+            x = (x * 7919.0 + 0.1234).fract();
+            2.0 * x - 1.0
+        };
+        for _ in 0..2000 {
+            let q = normalize4([next(), next(), next(), next()]);
+            let angle = 4.0 * next();
+            for k in 0..3 {
+                let mut e = [0.0; 3];
+                e[k] = 1.0;
+                same(
+                    rot_unit_quat(k, q),
+                    rot_vec_quat(e, q),
+                    &format!("k {k} q {q:?}"),
+                );
+                let (s, c) = Real::sin_cos(angle * 0.5);
+                let general = quat_mul(q, axis_angle_quat(e, angle));
+                same(
+                    quat_mul_unit(q, k, c, s),
+                    general,
+                    &format!("k {k} q {q:?} a {angle}"),
+                );
+            }
+        }
+        // a planar chain: rotations about y keep x and z exactly zero
+        let q = quat_mul_unit([1.0, 0.0, 0.0, 0.0], 1, 0.6f64, 0.8);
+        assert_eq!(q, [0.6, 0.0, 0.8, 0.0]);
+        use crate::real::F64x8;
+        let lanes = F64x8::from_f64_lanes(|l| l as f64 * 0.1);
+        let ql = [lanes, F64x8::splat(0.2), lanes, F64x8::splat(-0.3)];
+        let r = rot_unit_quat(2, ql);
+        let g = rot_vec_quat(
+            [F64x8::splat(0.0), F64x8::splat(0.0), F64x8::splat(1.0)],
+            ql,
+        );
+        for l in 0..8 {
+            same(r.map(|v| v.lane(l)), g.map(|v| v.lane(l)), "lanes");
+        }
     }
 
     #[test]
