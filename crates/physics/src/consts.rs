@@ -90,6 +90,11 @@ pub struct BodyC<R: Real> {
     pub inv_subtreemass: R,
     /// `body_subtreemass >= mjMINVAL`
     pub has_subtreemass: bool,
+    /// `(xquat, xmat, ximat)` where they are constants: a child of the
+    /// world body whose joints are all slides, or that has none
+    /// (computed by kinematics' own expressions from the world body's
+    /// identity frame, so the same bits)
+    pub rot_static: Option<([R; 4], [R; 9], [R; 9])>,
 }
 
 /// One motor actuator in step-ready form.
@@ -374,7 +379,7 @@ impl<R: Real> Consts<R> {
             let p = m.body_parentid[i];
             subtree[p] += subtree[i];
         }
-        let body: Vec<BodyC<R>> = (0..m.nbody)
+        let mut body: Vec<BodyC<R>> = (0..m.nbody)
             .map(|i| BodyC {
                 parent: m.body_parentid[i],
                 root: m.body_rootid[i],
@@ -398,6 +403,7 @@ impl<R: Real> Consts<R> {
                     0.0
                 }),
                 has_subtreemass: subtree[i] >= MINVAL,
+                rot_static: None,
             })
             .collect();
         let springs = !opt.disabled(disable::SPRING);
@@ -474,6 +480,32 @@ impl<R: Real> Consts<R> {
                     break;
                 }
             }
+        }
+        // bodies whose rotation is a constant (BodyC::rot_static): slides
+        // only translate, so the frame's rotation is the body's fixed one
+        for bc in body.iter_mut().skip(1) {
+            let slides =
+                (bc.jntadr..bc.jntadr + bc.jntnum).all(|j| m.jnt_type[j] == JointType::Slide);
+            if bc.parent != 0 || !slides {
+                continue;
+            }
+            let (z, one) = (R::default(), R::splat(1.0));
+            let q1 = [one, z, z, z];
+            let xq = if bc.quat_identity {
+                q1
+            } else {
+                crate::spatial::quat_mul(q1, bc.quat)
+            };
+            let xq = if bc.jntnum > 0 {
+                crate::spatial::normalize4(xq)
+            } else {
+                xq
+            };
+            bc.rot_static = Some(crate::spatial::body_rotation(
+                xq,
+                bc.iquat,
+                bc.iquat_identity,
+            ));
         }
         let dof_parentid: Vec<usize> = m
             .dof_parentid

@@ -17,7 +17,9 @@ use crate::spatial::*;
 /// translation along the axis), the quaternion renormalised, then the
 /// inertial frame (`body_ipos`, `body_iquat`). A joint axis that is a unit
 /// vector `e_k` skips the products by its zeros ([`quat_mul_unit`],
-/// [`rot_unit_quat`]): the same values, an exact zero's sign aside.
+/// [`rot_unit_quat`]): the same values, an exact zero's sign aside. A
+/// child of the world body turned by no joint takes its constant rotation
+/// (`BodyC::rot_static`, the same bits).
 #[inline(always)]
 pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     world_body_frame(b);
@@ -102,15 +104,18 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 b.xaxis[j] = xaxis;
             }
             xpos = xp;
+            if let Some(f) = &bc.rot_static {
+                // a child of the world body turned by no joint
+                b.xipos[i] = add3(xpos, mat_vec3(&f.1, bc.ipos));
+                b.xpos[i] = xpos;
+                (b.xquat[i], b.xmat[i], b.ximat[i]) = *f;
+                continue;
+            }
             xquat = if bc.jntnum > 0 { normalize4(xq) } else { xq };
         }
-        let xmat = quat2mat(xquat);
+        let (xquat, xmat, ximat) = body_rotation(xquat, bc.iquat, bc.iquat_identity);
         b.xipos[i] = add3(xpos, mat_vec3(&xmat, bc.ipos));
-        b.ximat[i] = if bc.iquat_identity {
-            xmat
-        } else {
-            quat2mat(quat_mul(xquat, bc.iquat))
-        };
+        b.ximat[i] = ximat;
         b.xpos[i] = xpos;
         b.xquat[i] = xquat;
         b.xmat[i] = xmat;

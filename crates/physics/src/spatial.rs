@@ -65,6 +65,24 @@ pub fn rot_vec_quat<R: Real>(v: [R; 3], q: [R; 4]) -> [R; 3] {
     [v[0] + two * c[0], v[1] + two * c[1], v[2] + two * c[2]]
 }
 
+/// A body's `(xquat, xmat, ximat)` from its normalised `xquat` and its
+/// `body_iquat` (mj_kinematics' last lines for a body; `iquat_identity`:
+/// `iquat` is exactly the identity, `ximat = xmat`).
+#[inline(always)]
+pub fn body_rotation<R: Real>(
+    xquat: [R; 4],
+    iquat: [R; 4],
+    iquat_identity: bool,
+) -> ([R; 4], [R; 9], [R; 9]) {
+    let xmat = quat2mat(xquat);
+    let ximat = if iquat_identity {
+        xmat
+    } else {
+        quat2mat(quat_mul(xquat, iquat))
+    };
+    (xquat, xmat, ximat)
+}
+
 /// Rotation matrix of a unit quaternion (mju_quat2Mat).
 #[inline(always)]
 pub fn quat2mat<R: Real>(q: [R; 4]) -> [R; 9] {

@@ -454,6 +454,43 @@ fn geoms_in_the_inertial_frame_keep_their_own_frames_bits() {
         if name != "ant" {
             assert!(fixed > 0, "{name}: no joint with a constant axis");
         }
+        // bodies whose rotation is a constant: the runtime expressions' bits
+        let mut rot_fixed = 0;
+        for b in &d.blocks {
+            for (i, bc) in cs.body.iter().enumerate().skip(1) {
+                let Some(f) = &bc.rot_static else {
+                    continue;
+                };
+                rot_fixed += 1;
+                let xq = if bc.quat_identity {
+                    b.xquat[bc.parent]
+                } else {
+                    quat_mul(b.xquat[bc.parent], bc.quat)
+                };
+                let xq = if bc.jntnum > 0 {
+                    crate::spatial::normalize4(xq)
+                } else {
+                    xq
+                };
+                let e = crate::spatial::body_rotation(xq, bc.iquat, bc.iquat_identity);
+                for (k, (x, y)) in [
+                    (&f.0[..], &e.0[..]),
+                    (&f.1[..], &e.1[..]),
+                    (&f.2[..], &e.2[..]),
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    same_bits(x, y, &format!("{name} body {i} part {k}"));
+                }
+                same_bits(&b.xquat[i], &e.0, &format!("{name} body {i} xquat"));
+                same_bits(&b.xmat[i], &e.1, &format!("{name} body {i} xmat"));
+                same_bits(&b.ximat[i], &e.2, &format!("{name} body {i} ximat"));
+            }
+        }
+        if name == "inverted_double_pendulum" {
+            assert!(rot_fixed > 0, "{name}: the cart's rotation is a constant");
+        }
         inertial
     }
     for name in ["ant", "half_cheetah", "inverted_double_pendulum", "hopper"] {
