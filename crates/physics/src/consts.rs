@@ -460,10 +460,12 @@ impl<R: Real> Consts<R> {
                 }
             })
             .collect();
-        // joints whose world axis is a constant (JointC::xaxis_static): in a
-        // child of the world body, up to and including its first hinge or
-        // ball joint, the frame is the body's fixed one
-        for bc in body.iter().skip(1) {
+        // In a child of the world body the frame's rotation is the body's
+        // fixed one up to its first hinge or ball joint: the world axes of
+        // the joints up to and including that one are constants
+        // (JointC::xaxis_static), and with slides only (or no joint) so is
+        // the body's whole rotation (BodyC::rot_static)
+        for bc in body.iter_mut().skip(1) {
             if bc.parent != 0 || bc.free {
                 continue;
             }
@@ -474,28 +476,16 @@ impl<R: Real> Consts<R> {
             } else {
                 crate::spatial::quat_mul(q1, bc.quat)
             };
-            for jc in &mut jnt[bc.jntadr..bc.jntadr + bc.jntnum] {
+            let joints = &mut jnt[bc.jntadr..bc.jntadr + bc.jntnum];
+            for jc in joints.iter_mut() {
                 jc.xaxis_static = Some(crate::spatial::rot_vec_quat(jc.axis, xq));
                 if jc.jtype != JointType::Slide {
                     break;
                 }
             }
-        }
-        // bodies whose rotation is a constant (BodyC::rot_static): slides
-        // only translate, so the frame's rotation is the body's fixed one
-        for bc in body.iter_mut().skip(1) {
-            let slides =
-                (bc.jntadr..bc.jntadr + bc.jntnum).all(|j| m.jnt_type[j] == JointType::Slide);
-            if bc.parent != 0 || !slides {
+            if joints.iter().any(|jc| jc.jtype != JointType::Slide) {
                 continue;
             }
-            let (z, one) = (R::default(), R::splat(1.0));
-            let q1 = [one, z, z, z];
-            let xq = if bc.quat_identity {
-                q1
-            } else {
-                crate::spatial::quat_mul(q1, bc.quat)
-            };
             let xq = if bc.jntnum > 0 {
                 crate::spatial::normalize4(xq)
             } else {
@@ -648,6 +638,7 @@ impl<R: Real> Consts<R> {
             } else {
                 -solref[1] / solimp[1].max(MINVAL)
             };
+            let (imp_a, imp_b) = impedance_coefs(&solimp.map(sp), solimp[4]);
             RowC {
                 kind,
                 id,
@@ -664,8 +655,8 @@ impl<R: Real> Consts<R> {
                 imp_is_flat: solimp[0] == solimp[1] || solimp[2] <= MINVAL,
                 imp_flat: sp(0.5 * (solimp[0] + solimp[1])),
                 power: solimp[4],
-                imp_a: impedance_coefs(&solimp.map(sp), solimp[4]).0,
-                imp_b: impedance_coefs(&solimp.map(sp), solimp[4]).1,
+                imp_a,
+                imp_b,
                 diag_a: sp(sc.dof_invweight0[dof]),
                 contact: 0,
                 chain: Vec::new(),
@@ -829,6 +820,7 @@ impl<R: Real> Consts<R> {
             } else {
                 -rsolref[1] / rsolimp[1].max(MINVAL)
             };
+            let (imp_a, imp_b) = impedance_coefs(&rsolimp.map(sp), rsolimp[4]);
             let nrow = if condim == 1 { 1 } else { 2 * (condim - 1) };
             for _ in 0..kind.max_contacts() {
                 let slot = self.contacts.len();
@@ -862,8 +854,8 @@ impl<R: Real> Consts<R> {
                         imp_is_flat: rsolimp[0] == rsolimp[1] || rsolimp[2] <= MINVAL,
                         imp_flat: sp(0.5 * (rsolimp[0] + rsolimp[1])),
                         power: rsolimp[4],
-                        imp_a: impedance_coefs(&rsolimp.map(sp), rsolimp[4]).0,
-                        imp_b: impedance_coefs(&rsolimp.map(sp), rsolimp[4]).1,
+                        imp_a,
+                        imp_b,
                         diag_a: sp(diag),
                         contact: slot,
                         chain: chain.clone(),

@@ -26,14 +26,15 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     for i in 1..c.nbody {
         let bc = &c.body[i];
         let p = bc.parent;
-        let (xpos, xquat);
+        let (xpos, (xquat, xmat, ximat));
         if bc.free {
             // free joint: the body frame is qpos itself (body_pos/quat only
             // set qpos0)
             let j = bc.jntadr;
             let q = c.jnt[j].qposadr;
             xpos = [b.qpos[q], b.qpos[q + 1], b.qpos[q + 2]];
-            xquat = normalize4([b.qpos[q + 3], b.qpos[q + 4], b.qpos[q + 5], b.qpos[q + 6]]);
+            let xq = normalize4([b.qpos[q + 3], b.qpos[q + 4], b.qpos[q + 5], b.qpos[q + 6]]);
+            (xquat, xmat, ximat) = body_rotation(xq, bc.iquat, bc.iquat_identity);
             b.xanchor[j] = xpos;
             b.xaxis[j] = c.jnt[j].axis;
         } else {
@@ -104,16 +105,15 @@ pub fn kinematics<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 b.xaxis[j] = xaxis;
             }
             xpos = xp;
-            if let Some(f) = &bc.rot_static {
+            (xquat, xmat, ximat) = match bc.rot_static {
                 // a child of the world body turned by no joint
-                b.xipos[i] = add3(xpos, mat_vec3(&f.1, bc.ipos));
-                b.xpos[i] = xpos;
-                (b.xquat[i], b.xmat[i], b.ximat[i]) = *f;
-                continue;
-            }
-            xquat = if bc.jntnum > 0 { normalize4(xq) } else { xq };
+                Some(f) => f,
+                None => {
+                    let xq = if bc.jntnum > 0 { normalize4(xq) } else { xq };
+                    body_rotation(xq, bc.iquat, bc.iquat_identity)
+                }
+            };
         }
-        let (xquat, xmat, ximat) = body_rotation(xquat, bc.iquat, bc.iquat_identity);
         b.xipos[i] = add3(xpos, mat_vec3(&xmat, bc.ipos));
         b.ximat[i] = ximat;
         b.xpos[i] = xpos;
