@@ -6,7 +6,7 @@ use horde_env::timing::process_cpu_seconds;
 use horde_physics::count::flops_per_step;
 use horde_physics::spatial::normalize4;
 use horde_physics::{
-    simd, step_batch_with, Block, Data, F32x16, F64x8, JointType, Mask, Model, Real,
+    simd, step_batch_with, Block, Data, F32x16, F32x32, F64x8, JointType, Mask, Model, Real,
 };
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -15,7 +15,7 @@ use std::time::Instant;
 /// Float precision of the engine.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
-    /// f32 lanes (F32x16)
+    /// f32 lanes (F32x32 with AVX-512, else F32x16)
     F32,
     /// f64 lanes (F64x8)
     F64,
@@ -384,6 +384,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut rows = vec![];
     for &n in &args.num_envs {
         let mut row = pool.install(|| match args.precision {
+            Precision::F32 if simd::wide_f32() => bench::<F32x32>(&model, n, &args),
             Precision::F32 => bench::<F32x16>(&model, n, &args),
             Precision::F64 => bench::<F64x8>(&model, n, &args),
         })?;
@@ -391,6 +392,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows.push(row);
     }
     let (precision, lanes) = match args.precision {
+        Precision::F32 if simd::wide_f32() => ("f32", F32x32::NAME),
         Precision::F32 => ("f32", F32x16::NAME),
         Precision::F64 => ("f64", F64x8::NAME),
     };

@@ -74,11 +74,16 @@
 //! value was compiled without the caller's instruction set: 60% of
 //! `inverted_double_pendulum`'s time). `step_batch` runs each block through all its steps before
 //! the next (the block, about 18 KB for the cartpole in `F32x16`, stays in
-//! L1). No allocation inside the loop.
+//! L1). No allocation inside the loop. Much of a block's cost is per block,
+//! not per world (loop control, dof and row indices, the solver's
+//! bookkeeping), so wider blocks pay where the registers allow:
+//! [`F32x32`] (two AVX-512 registers per value) ran limits_arm 26% and
+//! half_cheetah 11-15% faster than [`F32x16`] at 1 thread, while 8 lanes
+//! ran 0.5-0.7x (see the README).
 //!
 //! # Determinism
 //! No fused multiply-add, no reassociation, own `sin_cos`: a world gives
-//! the same bits in a lane of `F32x16` as in `f32` (`F64x8` / `f64`), on
+//! the same bits in a lane of `F32x16` or `F32x32` as in `f32` (`F64x8` / `f64`), on
 //! every instruction set, for every thread count.
 
 pub mod actuation;
@@ -118,4 +123,4 @@ pub use forward::{forward, rne_post_constraint, step};
 pub use model::{
     disable, Cone, GeomType, Integrator, JointType, Model, Opt, Solver, SOLIMP, SOLREF,
 };
-pub use real::{F32x16, F64x8, M32x16, M64x8, Mask, Real};
+pub use real::{F32x16, F32x32, F64x8, M32x16, M32x32, M64x8, Mask, Real};

@@ -68,10 +68,10 @@ impl Mask for bool {
 }
 
 macro_rules! lane_mask {
-    ($name:ident, $i:ty, $n:expr, $doc:expr) => {
+    ($name:ident, $i:ty, $n:expr, $al:literal, $doc:expr) => {
         #[doc = $doc]
         #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-        #[repr(C, align(64))]
+        #[repr(C, align($al))]
         pub struct $name(pub [$i; $n]);
 
         impl $name {
@@ -152,13 +152,22 @@ lane_mask!(
     M32x16,
     i32,
     16,
+    64,
     "The lane mask of [`F32x16`]: 0 or -1 (all bits) per lane."
 );
 lane_mask!(
     M64x8,
     i64,
     8,
+    64,
     "The lane mask of [`F64x8`]: 0 or -1 (all bits) per lane."
+);
+lane_mask!(
+    M32x32,
+    i32,
+    32,
+    64,
+    "The lane mask of [`F32x32`]: 0 or -1 (all bits) per lane."
 );
 
 /// MuJoCo's `mjMAXVAL`: a state entry beyond this magnitude counts as diverged
@@ -420,11 +429,11 @@ scalar_real!(f64, "f64", sin_cos_f64, 0.0);
 scalar_real!(f32, "f32", sin_cos_f32, 8.0 * f32::EPSILON as f64);
 
 macro_rules! lane_type {
-    ($name:ident, $t:ty, $n:expr, $m:ident, $i:ty, $u:ty, $label:expr, $sc:ident, $ls:expr, $doc:expr) => {
+    ($name:ident, $t:ty, $n:expr, $al:literal, $m:ident, $i:ty, $u:ty, $label:expr, $sc:ident, $ls:expr, $doc:expr) => {
         // region: lanes
         #[doc = $doc]
         #[derive(Clone, Copy, Debug, PartialEq)]
-        #[repr(C, align(64))]
+        #[repr(C, align($al))]
         pub struct $name(pub [$t; $n]);
 
         impl Default for $name {
@@ -636,6 +645,7 @@ lane_type!(
     F32x16,
     f32,
     16,
+    64,
     M32x16,
     i32,
     u32,
@@ -648,6 +658,7 @@ lane_type!(
     F64x8,
     f64,
     8,
+    64,
     M64x8,
     i64,
     u64,
@@ -655,6 +666,19 @@ lane_type!(
     sin_cos_f64,
     <f64 as Real>::LS_ROUNDOFF,
     "8 `f64` worlds in one value (`[f64; 8]`, 64-byte aligned: one AVX-512 register)."
+);
+lane_type!(
+    F32x32,
+    f32,
+    32,
+    64,
+    M32x32,
+    i32,
+    u32,
+    "f32x32",
+    sin_cos_f32,
+    <f32 as Real>::LS_ROUNDOFF,
+    "32 `f32` worlds in one value (`[f32; 32]`, 64-byte aligned: two AVX-512 registers)."
 );
 
 /// `round(x)` to the nearest integer (ties to even) for |x| < 2^(p-2), as
@@ -803,6 +827,22 @@ mod tests {
                 let (s, c) = Real::sin_cos(x64.0[i]);
                 assert_eq!(s.to_bits(), s64.0[i].to_bits());
                 assert_eq!(c.to_bits(), c64.0[i].to_bits());
+            }
+        }
+        // F32x32: sin_cos, a masked blend and the mask bits of all 32 lanes
+        for chunk in v.chunks(32) {
+            let x = F32x32::from_f64_lanes(|i| chunk.get(i).copied().unwrap_or(0.25));
+            let (s32, c32) = x.sin_cos();
+            let m = x.lt_mask(F32x32::splat(0.0));
+            let bl = F32x32::blend(m, s32, c32);
+            assert_eq!(M32x32::from_bits(m.bits()), m);
+            for i in 0..32 {
+                let (s, c) = Real::sin_cos(x.0[i]);
+                assert_eq!(s.to_bits(), s32.0[i].to_bits());
+                assert_eq!(c.to_bits(), c32.0[i].to_bits());
+                let want = if x.0[i] < 0.0 { s } else { c };
+                assert_eq!(want.to_bits(), bl.0[i].to_bits());
+                assert_eq!((m.bits() >> i) & 1 == 1, x.0[i] < 0.0);
             }
         }
     }

@@ -52,6 +52,16 @@ impl Isa {
 
 static DETECTED: AtomicU8 = AtomicU8::new(0);
 
+/// Whether `f32` batches run faster in [`crate::F32x32`] lanes than in
+/// [`crate::F32x16`] on this CPU: with AVX-512 (a value in two registers),
+/// not below it (four AVX2 registers per value, not measured to pay). The
+/// bits are the same in either (the solver's lane rule); only the speed
+/// differs: per-block costs (loop control, row and dof indices) are shared
+/// by twice the worlds. Measured in the README.
+pub fn wide_f32() -> bool {
+    detect() == Isa::Avx512
+}
+
 /// The best instruction set of this CPU (cpuid, cached after the first call).
 pub fn detect() -> Isa {
     match DETECTED.load(Ordering::Relaxed) {

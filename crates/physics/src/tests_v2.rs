@@ -4,7 +4,7 @@
 //! within the fixtures' README bounds, lanes and threads bitwise.
 
 use crate::conformance_v2::{replay_v2, FixtureV2, ReportV2};
-use crate::real::{F32x16, F64x8, Real};
+use crate::real::{F32x16, F32x32, F64x8, Real};
 use crate::testing::{fixture_v2, from_fixture_v2};
 
 /// The contact-free format-2 fixtures with the README's "converged vs
@@ -83,6 +83,7 @@ fn lanes_match_scalars_bitwise_under_the_solver() {
     for name in ["limits_arm", "inverted_double_pendulum", "ball_limits"] {
         assert_eq!(run::<f64>(name), run::<F64x8>(name), "{name}");
         assert_eq!(run::<f32>(name), run::<F32x16>(name), "{name}");
+        assert_eq!(run::<f32>(name), run::<F32x32>(name), "{name}");
     }
 }
 
@@ -344,6 +345,7 @@ fn contact_models_lanes_threads_and_batching_bitwise() {
     for name in ["hopper", "half_cheetah"] {
         assert_eq!(run::<f64>(name), run::<F64x8>(name), "{name}");
         assert_eq!(run::<f32>(name), run::<F32x16>(name), "{name}");
+        assert_eq!(run::<f32>(name), run::<F32x32>(name), "{name}");
         let a = batch_run(name, 37, 20, 1);
         let b = batch_run(name, 37, 20, 2);
         assert_eq!(a, b, "{name}: 1 vs 2 threads");
