@@ -79,7 +79,7 @@
 //! bookkeeping), so wider blocks pay where the registers allow:
 //! [`F32x32`] (two AVX-512 registers per value) ran limits_arm 26% and
 //! half_cheetah 11-15% faster than [`F32x16`] at 1 thread, while 8 lanes
-//! ran 0.5-0.7x (see the README).
+//! ran 0.46-0.76x (see the README).
 //!
 //! # Determinism
 //! No fused multiply-add, no reassociation, own `sin_cos`: a world gives

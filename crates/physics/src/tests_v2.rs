@@ -89,12 +89,12 @@ fn lanes_match_scalars_bitwise_under_the_solver() {
 
 /// A batch of `n` worlds of `name` from the fixture's recorded states
 /// (every 7th step of each case, cycling), stepped `steps` times.
-fn batch_run(name: &str, n: usize, steps: usize, threads: usize) -> Vec<Vec<u64>> {
+fn batch_run<R: Real>(name: &str, n: usize, steps: usize, threads: usize) -> Vec<Vec<u64>> {
     use crate::data::Data;
     let f = fixture_v2(name);
     let m = from_fixture_v2(&f);
     let fx = FixtureV2::parse(&f.to_string()).unwrap();
-    let mut d = Data::<F64x8>::new(&m, n).unwrap();
+    let mut d = Data::<R>::new(&m, n).unwrap();
     for w in 0..n {
         let c = &fx.cases[w % fx.cases.len()];
         let t = (7 * w) % fx.nsteps;
@@ -123,11 +123,11 @@ fn batch_run(name: &str, n: usize, steps: usize, threads: usize) -> Vec<Vec<u64>
 #[test]
 fn threads_and_batching_do_not_change_a_world_under_the_solver() {
     for name in ["limits_arm", "reacher", "ball_limits"] {
-        let a = batch_run(name, 37, 20, 1);
-        let b = batch_run(name, 37, 20, 2);
+        let a = batch_run::<F64x8>(name, 37, 20, 1);
+        let b = batch_run::<F64x8>(name, 37, 20, 2);
         assert_eq!(a, b, "{name}: 1 vs 2 threads");
         // the first 9 worlds alone (other block sizes and neighbours)
-        let c = batch_run(name, 9, 20, 2);
+        let c = batch_run::<F64x8>(name, 9, 20, 2);
         assert_eq!(a[..9], c[..], "{name}: 37 vs 9 worlds");
     }
 }
@@ -346,11 +346,29 @@ fn contact_models_lanes_threads_and_batching_bitwise() {
         assert_eq!(run::<f64>(name), run::<F64x8>(name), "{name}");
         assert_eq!(run::<f32>(name), run::<F32x16>(name), "{name}");
         assert_eq!(run::<f32>(name), run::<F32x32>(name), "{name}");
-        let a = batch_run(name, 37, 20, 1);
-        let b = batch_run(name, 37, 20, 2);
+        let a = batch_run::<F64x8>(name, 37, 20, 1);
+        let b = batch_run::<F64x8>(name, 37, 20, 2);
         assert_eq!(a, b, "{name}: 1 vs 2 threads");
-        let c = batch_run(name, 9, 20, 2);
+        let c = batch_run::<F64x8>(name, 9, 20, 2);
         assert_eq!(a[..9], c[..], "{name}: 37 vs 9 worlds");
+        // the wide f32 lanes of `horde bench physics`: threads, batching
+        // and the bits of the 16-lane blocks
+        let w1 = batch_run::<F32x32>(name, 37, 20, 1);
+        assert_eq!(
+            w1,
+            batch_run::<F32x32>(name, 37, 20, 2),
+            "{name}: F32x32 1 vs 2 threads"
+        );
+        assert_eq!(
+            w1[..9],
+            batch_run::<F32x32>(name, 9, 20, 2)[..],
+            "{name}: F32x32 37 vs 9 worlds"
+        );
+        assert_eq!(
+            w1,
+            batch_run::<F32x16>(name, 37, 20, 2),
+            "{name}: F32x32 vs F32x16"
+        );
     }
 }
 
