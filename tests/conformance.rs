@@ -234,6 +234,8 @@ fn bench_physics_command_reports_every_size() {
         "2",
         "--precision",
         "f64",
+        "--repeats",
+        "2",
         "--json",
     ]);
     assert!(
@@ -252,17 +254,29 @@ fn bench_physics_command_reports_every_size() {
         assert_eq!(r["steps"], 5);
         assert!(r["steps_per_sec"].as_f64().unwrap() > 0.0);
         assert_eq!(r["diverged"], 0);
+        // two timed runs, the fastest reported
+        let runs: Vec<f64> = r["seconds_runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(runs.len(), 2);
+        let fastest = runs.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_eq!(r["seconds"].as_f64().unwrap(), fastest);
+        let per_sec = (n * 5) as f64 / fastest;
+        assert!((r["steps_per_sec"].as_f64().unwrap() - per_sec).abs() <= 1e-9 * per_sec);
     }
-    let out = horde(&[
-        "bench",
-        "physics",
-        "--model",
-        m.to_str().unwrap(),
-        "--num-envs",
-        "0",
-    ]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("at least 1"));
+    for bad in [["--num-envs", "0"], ["--repeats", "0"]] {
+        let mut args = vec!["bench", "physics", "--model", m.to_str().unwrap()];
+        args.extend(bad);
+        let out = horde(&args);
+        assert!(!out.status.success(), "{bad:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("at least 1"),
+            "{bad:?}"
+        );
+    }
 }
 
 // ---- format 2: constraints (MuJoCo 4.0.1, tests/data/conformance_v2) ----

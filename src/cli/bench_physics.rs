@@ -37,6 +37,12 @@ pub struct Args {
     /// Untimed steps of every world before timing.
     #[arg(long, default_value_t = 50)]
     pub warmup: usize,
+    /// Timed runs per size, each from the same initial states (warm-up
+    /// included); the fastest is reported, as
+    /// `../shared/reference/bench_mujoco.py` reports the fastest of its
+    /// `--repeats`.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
     /// Engine precision.
     #[arg(long, value_enum, default_value = "f32")]
     pub precision: Precision,
@@ -58,8 +64,10 @@ pub struct Row {
     pub num_envs: usize,
     /// Timed steps of every world.
     pub steps: usize,
-    /// Wall seconds of the timed steps.
+    /// Wall seconds of the timed steps (the fastest of the runs).
     pub seconds: f64,
+    /// Wall seconds of the timed steps of every run, in order.
+    pub seconds_runs: Vec<f64>,
     /// Physics steps (worlds x steps) per second.
     pub steps_per_sec: f64,
     /// Nanoseconds per physics step (all threads together).
@@ -195,18 +203,23 @@ fn check_memory<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<()>
     Ok(e.check()?)
 }
 
-/// Times one step of a small batch and extrapolates to `n` worlds and
+/// Times a few steps of a small batch (after an untimed one: timing the
+/// first step alone, cold caches and page faults included, estimated
+/// 2.9 s for a limits_arm run of 4096 worlds that took 0.53 s) and
+/// extrapolates to `n` worlds and `repeats` runs of
 /// `warmup + steps` steps: the estimated seconds of this size.
 fn estimate_secs<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<f64> {
+    const PROBE_STEPS: usize = 4;
     let probe_n = n.min(4 * R::LANES);
     let mut d = Data::<R>::new(m, probe_n)?;
-    let t0 = Instant::now();
     step_batch_with(m, &mut d, 1, &|_, _, _| {});
-    let per_world_step = t0.elapsed().as_secs_f64() / probe_n as f64;
+    let t0 = Instant::now();
+    step_batch_with(m, &mut d, PROBE_STEPS, &|_, _, _| {});
+    let per_world_step = t0.elapsed().as_secs_f64() / (probe_n * PROBE_STEPS) as f64;
     // The batch runs on all threads; the probe on one block per thread.
     let threads = rayon::current_num_threads().max(1) as f64;
     let par = (n as f64 / probe_n as f64).min(threads).max(1.0);
-    Ok(per_world_step * n as f64 * (args.warmup + args.steps) as f64 / par)
+    Ok(per_world_step * n as f64 * (args.repeats * (args.warmup + args.steps)) as f64 / par)
 }
 
 fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
@@ -214,33 +227,39 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
     let est = estimate_secs::<R>(m, n, args)?;
     if est > super::slow_secs() {
         errln!(
-            "num_envs {n}: this size will take about {est:.1} s ({} warm-up + {} timed steps of \
-             {n} worlds, extrapolated from one step of a small batch)",
+            "num_envs {n}: this size will take about {est:.1} s ({} runs of {} warm-up + {} timed \
+             steps of {n} worlds, extrapolated from a few steps of a small batch)",
+            args.repeats,
             args.warmup,
             args.steps
         );
     }
-    let mut d = Data::<R>::new(m, n)?;
     let nu = m.nu;
-    let nblock = d.blocks.len();
+    let nblock = n.div_ceil(R::LANES);
     let period = CTRL_PERIOD.min(args.steps.max(args.warmup).max(1));
     let root = horde_rng::Key::from_seed(args.seed);
     let (state_root, ctrl_root) = root.split();
     // initial states as bench_mujoco.py draws them: qpos0 + U(-0.1, 0.1) on
-    // every qpos coordinate (quaternions renormalised), qvel N(0, 0.1)
-    let mut qpos = vec![0.0; m.nq];
-    let mut qvel = vec![0.0; m.nv];
-    for w in 0..n {
-        let key = state_root.fold_in(w as u64);
-        for (i, q) in qpos.iter_mut().enumerate() {
-            *q = m.qpos0[i] + key.uniform_range(i as u64, -0.1, 0.1);
+    // every qpos coordinate (quaternions renormalised), qvel N(0, 0.1);
+    // every run starts from them
+    let init = || -> anyhow::Result<Data<R>> {
+        let mut d = Data::<R>::new(m, n)?;
+        debug_assert_eq!(d.blocks.len(), nblock);
+        let mut qpos = vec![0.0; m.nq];
+        let mut qvel = vec![0.0; m.nv];
+        for w in 0..n {
+            let key = state_root.fold_in(w as u64);
+            for (i, q) in qpos.iter_mut().enumerate() {
+                *q = m.qpos0[i] + key.uniform_range(i as u64, -0.1, 0.1);
+            }
+            for (i, v) in qvel.iter_mut().enumerate() {
+                *v = 0.1 * key.normal((m.nq + i) as u64);
+            }
+            normalize_quats(m, &mut qpos);
+            d.set_world(w, &qpos, &qvel);
         }
-        for (i, v) in qvel.iter_mut().enumerate() {
-            *v = 0.1 * key.normal((m.nq + i) as u64);
-        }
-        normalize_quats(m, &mut qpos);
-        d.set_world(w, &qpos, &qvel);
-    }
+        Ok(d)
+    };
     // table[block][t][actuator]: uniform in ctrlrange as bench_mujoco.py
     // draws them ([-1, 1] for an actuator without ctrlrange), a new draw
     // every step
@@ -267,62 +286,75 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         let t = s % period;
         b.ctrl.copy_from_slice(&table[bi][t * nu..(t + 1) * nu]);
     };
-    if args.warmup > 0 {
-        step_batch_with(m, &mut d, args.warmup, &ctrl);
+    let rows_possible = Data::<R>::new(m, 1)?.consts.rows.len();
+    let mut seconds_runs = Vec::with_capacity(args.repeats);
+    // (seconds, cpu seconds, diverged, solver sums) of the fastest run
+    let mut best: Option<(f64, Option<f64>, usize, [u64; 7])> = None;
+    for _ in 0..args.repeats {
+        let mut d = init()?;
+        if args.warmup > 0 {
+            step_batch_with(m, &mut d, args.warmup, &ctrl);
+        }
+        // solver statistics of the timed steps, gathered as they run (each
+        // block in its own cache line; a block is stepped by one thread at
+        // a time, so plain loads and stores suffice); a model without rows
+        // has none to gather and runs the bare `ctrl`
+        let stats: Vec<BlockStats> = (0..nblock).map(|_| BlockStats::default()).collect();
+        let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
+            if s > 0 {
+                let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
+                let live = if lanes >= 64 {
+                    u64::MAX
+                } else {
+                    (1u64 << lanes) - 1
+                };
+                let mut sum = 0u64;
+                let mut mx = 0u32;
+                for &k in &b.solver.niter[..lanes] {
+                    sum += k as u64;
+                    mx = mx.max(k);
+                }
+                let (mut rows, mut block_rows) = (0u64, 0u64);
+                for p in &b.efc.present {
+                    let on = p.bits() & live;
+                    rows += on.count_ones() as u64;
+                    block_rows += (on != 0) as u64;
+                }
+                stats[bi].add(
+                    [sum, rows, block_rows, mx as u64, lanes as u64, 1],
+                    mx as u64,
+                );
+            }
+            ctrl(bi, s, b);
+        };
+        let c0 = process_cpu_seconds();
+        let t0 = Instant::now();
+        let rep = if rows_possible > 0 {
+            step_batch_with(m, &mut d, args.steps, &ctrl_stats)
+        } else {
+            step_batch_with(m, &mut d, args.steps, &ctrl)
+        };
+        let seconds = t0.elapsed().as_secs_f64();
+        let cpu = match (c0, process_cpu_seconds()) {
+            (Some(a), Some(b)) if b > a => Some(b - a),
+            _ => None,
+        };
+        seconds_runs.push(seconds);
+        let t = stats.iter().fold([0u64; 7], |mut t, b| {
+            let v = b.get();
+            for k in 0..6 {
+                t[k] += v[k];
+            }
+            t[6] = t[6].max(b.max.load(Ordering::Relaxed));
+            t
+        });
+        if best.as_ref().is_none_or(|b| seconds < b.0) {
+            best = Some((seconds, cpu, rep.diverged, t));
+        }
     }
-    // solver statistics of the timed steps, gathered as they run (each
-    // block in its own cache line; a block is stepped by one thread at a
-    // time, so plain loads and stores suffice); a model without rows has
-    // none to gather and runs the bare `ctrl`
-    let rows_possible = d.consts.rows.len();
-    let stats: Vec<BlockStats> = (0..nblock).map(|_| BlockStats::default()).collect();
-    let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
-        if s > 0 {
-            let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
-            let live = if lanes >= 64 {
-                u64::MAX
-            } else {
-                (1u64 << lanes) - 1
-            };
-            let mut sum = 0u64;
-            let mut mx = 0u32;
-            for &k in &b.solver.niter[..lanes] {
-                sum += k as u64;
-                mx = mx.max(k);
-            }
-            let (mut rows, mut block_rows) = (0u64, 0u64);
-            for p in &b.efc.present {
-                let on = p.bits() & live;
-                rows += on.count_ones() as u64;
-                block_rows += (on != 0) as u64;
-            }
-            stats[bi].add(
-                [sum, rows, block_rows, mx as u64, lanes as u64, 1],
-                mx as u64,
-            );
-        }
-        ctrl(bi, s, b);
+    let Some((seconds, cpu, diverged, t)) = best else {
+        anyhow::bail!("--repeats must be at least 1");
     };
-    let c0 = process_cpu_seconds();
-    let t0 = Instant::now();
-    let rep = if rows_possible > 0 {
-        step_batch_with(m, &mut d, args.steps, &ctrl_stats)
-    } else {
-        step_batch_with(m, &mut d, args.steps, &ctrl)
-    };
-    let seconds = t0.elapsed().as_secs_f64();
-    let cpu = match (c0, process_cpu_seconds()) {
-        (Some(a), Some(b)) if b > a => Some(b - a),
-        _ => None,
-    };
-    let t = stats.iter().fold([0u64; 7], |mut t, b| {
-        let v = b.get();
-        for k in 0..6 {
-            t[k] += v[k];
-        }
-        t[6] = t[6].max(b.max.load(Ordering::Relaxed));
-        t
-    });
     let [it_sum, rows_sum, block_rows_sum, block_it_sum, samples, block_samples, it_max] = t;
     let ns = samples.max(1) as f64;
     let nb = block_samples.max(1) as f64;
@@ -339,12 +371,13 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         num_envs: n,
         steps: args.steps,
         seconds,
+        seconds_runs,
         steps_per_sec: total / seconds,
         ns_per_step: seconds * 1e9 / total,
         gflops: 0.0,
         cpu_seconds: cpu,
         steps_per_cpu_sec: cpu.map(|c| total / c),
-        diverged: rep.diverged,
+        diverged,
         solver,
     })
 }
@@ -356,6 +389,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.steps == 0 {
         anyhow::bail!("--steps must be at least 1");
+    }
+    if args.repeats == 0 {
+        anyhow::bail!("--repeats must be at least 1");
     }
     let (model, model_name) = match &args.model {
         Some(path) => (
