@@ -40,7 +40,7 @@ pub struct Args {
     /// Timed runs per size, each from the same initial states (warm-up
     /// included); the fastest is reported, as
     /// `../shared/reference/bench_mujoco.py` reports the fastest of its
-    /// `--repeats`.
+    /// `--repeats`. The first run also gathers the solver statistics.
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
     /// Engine precision.
@@ -83,7 +83,9 @@ pub struct Row {
     /// Worlds that diverged.
     pub diverged: usize,
     /// constraint solver statistics per world and step, measured over the
-    /// timed steps (all zero for a model without constraint rows)
+    /// first run's timed steps (every run takes the same steps, bit for
+    /// bit; the other runs time the step alone); all zero for a model
+    /// without constraint rows
     pub solver: SolverStats,
 }
 
@@ -129,7 +131,7 @@ pub struct Report {
     pub rows: Vec<Row>,
 }
 
-/// One block's solver statistics over the timed steps, in a cache line of
+/// One block's solver statistics over the first run's timed steps, in a cache line of
 /// its own: sums of the lanes' iterations, of the rows present in each
 /// lane, of the rows present in some lane, of the block's most iterations,
 /// of the lanes and of the steps; and a lane's most iterations in a step.
@@ -286,50 +288,58 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
         let t = s % period;
         b.ctrl.copy_from_slice(&table[bi][t * nu..(t + 1) * nu]);
     };
-    let rows_possible = Data::<R>::new(m, 1)?.consts.rows.len();
+    // the first run's worlds, built before the loop: the model's possible
+    // rows come from them
+    let mut first = Some(init()?);
+    let rows_possible = first.as_ref().map_or(0, |d| d.consts.rows.len());
+    // solver statistics, gathered as the first run's timed steps run (each
+    // block in its own cache line; a block is stepped by one thread at a
+    // time, so plain loads and stores suffice). Every run takes the same
+    // steps from the same states, bit for bit, so they are every run's
+    // figures; the other runs (and a model without rows) time the bare
+    // `ctrl`, as `bench_mujoco.py` times the bare rollout.
+    let stats: Vec<BlockStats> = (0..nblock).map(|_| BlockStats::default()).collect();
+    let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
+        if s > 0 {
+            let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
+            let live = if lanes >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << lanes) - 1
+            };
+            let mut sum = 0u64;
+            let mut mx = 0u32;
+            for &k in &b.solver.niter[..lanes] {
+                sum += k as u64;
+                mx = mx.max(k);
+            }
+            let (mut rows, mut block_rows) = (0u64, 0u64);
+            for p in &b.efc.present {
+                let on = p.bits() & live;
+                rows += on.count_ones() as u64;
+                block_rows += (on != 0) as u64;
+            }
+            stats[bi].add(
+                [sum, rows, block_rows, mx as u64, lanes as u64, 1],
+                mx as u64,
+            );
+        }
+        ctrl(bi, s, b);
+    };
     let mut seconds_runs = Vec::with_capacity(args.repeats);
-    // (seconds, cpu seconds, diverged, solver sums) of the fastest run
-    let mut best: Option<(f64, Option<f64>, usize, [u64; 7])> = None;
-    for _ in 0..args.repeats {
-        let mut d = init()?;
+    // (seconds, cpu seconds, diverged) of the fastest run
+    let mut best: Option<(f64, Option<f64>, usize)> = None;
+    for run in 0..args.repeats {
+        let mut d = match first.take() {
+            Some(d) => d,
+            None => init()?,
+        };
         if args.warmup > 0 {
             step_batch_with(m, &mut d, args.warmup, &ctrl);
         }
-        // solver statistics of the timed steps, gathered as they run (each
-        // block in its own cache line; a block is stepped by one thread at
-        // a time, so plain loads and stores suffice); a model without rows
-        // has none to gather and runs the bare `ctrl`
-        let stats: Vec<BlockStats> = (0..nblock).map(|_| BlockStats::default()).collect();
-        let ctrl_stats = |bi: usize, s: usize, b: &mut Block<R>| {
-            if s > 0 {
-                let lanes = R::LANES.min(n - (bi * R::LANES).min(n));
-                let live = if lanes >= 64 {
-                    u64::MAX
-                } else {
-                    (1u64 << lanes) - 1
-                };
-                let mut sum = 0u64;
-                let mut mx = 0u32;
-                for &k in &b.solver.niter[..lanes] {
-                    sum += k as u64;
-                    mx = mx.max(k);
-                }
-                let (mut rows, mut block_rows) = (0u64, 0u64);
-                for p in &b.efc.present {
-                    let on = p.bits() & live;
-                    rows += on.count_ones() as u64;
-                    block_rows += (on != 0) as u64;
-                }
-                stats[bi].add(
-                    [sum, rows, block_rows, mx as u64, lanes as u64, 1],
-                    mx as u64,
-                );
-            }
-            ctrl(bi, s, b);
-        };
         let c0 = process_cpu_seconds();
         let t0 = Instant::now();
-        let rep = if rows_possible > 0 {
+        let rep = if run == 0 && rows_possible > 0 {
             step_batch_with(m, &mut d, args.steps, &ctrl_stats)
         } else {
             step_batch_with(m, &mut d, args.steps, &ctrl)
@@ -340,21 +350,21 @@ fn bench<R: Real>(m: &Model, n: usize, args: &Args) -> anyhow::Result<Row> {
             _ => None,
         };
         seconds_runs.push(seconds);
-        let t = stats.iter().fold([0u64; 7], |mut t, b| {
-            let v = b.get();
-            for k in 0..6 {
-                t[k] += v[k];
-            }
-            t[6] = t[6].max(b.max.load(Ordering::Relaxed));
-            t
-        });
         if best.as_ref().is_none_or(|b| seconds < b.0) {
-            best = Some((seconds, cpu, rep.diverged, t));
+            best = Some((seconds, cpu, rep.diverged));
         }
     }
-    let Some((seconds, cpu, diverged, t)) = best else {
+    let Some((seconds, cpu, diverged)) = best else {
         anyhow::bail!("--repeats must be at least 1");
     };
+    let t = stats.iter().fold([0u64; 7], |mut t, b| {
+        let v = b.get();
+        for k in 0..6 {
+            t[k] += v[k];
+        }
+        t[6] = t[6].max(b.max.load(Ordering::Relaxed));
+        t
+    });
     let [it_sum, rows_sum, block_rows_sum, block_it_sum, samples, block_samples, it_max] = t;
     let ns = samples.max(1) as f64;
     let nb = block_samples.max(1) as f64;
