@@ -375,6 +375,9 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         )
             .into_par_iter()
             .enumerate()
+            // every chunk its own task: a thread that runs out of work
+            // steals single chunks, not halves of what another thread holds
+            .with_max_len(1)
             .for_each(|(c, t)| {
                 f(Chunk {
                     model,

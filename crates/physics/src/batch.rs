@@ -103,15 +103,20 @@ where
             ctrl,
         })
     };
+    // every chunk its own task (`with_max_len(1)`): a thread that runs out
+    // of work steals single chunks, instead of waiting while another works
+    // through a run of them that rayon's splitting left in one task
     let chunks = d.blocks.par_chunks_mut(CHUNK_BLOCKS);
     if d.solve.len() == chunks.len() {
         chunks
             .zip(d.solve.par_iter_mut())
             .enumerate()
+            .with_max_len(1)
             .for_each(|(ci, (blocks, sc))| run(ci, blocks, Some(sc)));
     } else {
         chunks
             .enumerate()
+            .with_max_len(1)
             .for_each(|(ci, blocks)| run(ci, blocks, None));
     }
     let mut rep = StepReport::default();
@@ -153,6 +158,7 @@ pub fn forward_batch<R: Real>(m: &Model, d: &mut Data<R>) {
     debug_assert!(m.nv == d.consts.nv);
     d.blocks
         .par_chunks_mut(CHUNK_BLOCKS)
+        .with_max_len(1)
         .for_each(|blocks| dispatch(ForwardKernel { blocks }));
 }
 
