@@ -375,8 +375,10 @@ impl<T: Task, R: Real> VecEnv<T, R> {
         )
             .into_par_iter()
             .enumerate()
-            // every chunk its own task: a thread that runs out of work
-            // steals single chunks, not halves of what another thread holds
+            // every chunk its own task, as in `horde_physics::step_batch`: a
+            // thread that runs out of work steals single chunks, instead of
+            // waiting while another works through a run of them that
+            // rayon's splitting left in one task
             .with_max_len(1)
             .for_each(|(c, t)| {
                 f(Chunk {
