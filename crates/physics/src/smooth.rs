@@ -385,13 +385,20 @@ pub fn mul_m_range<R: Real>(
     for i in d0..d1 {
         res[i] = m[c.m_adr[i]] * vec[i];
     }
+    // `res[i]` in a local: the ancestors `j` are below `i`, so no other
+    // update touches it during its own row (the same additions in the same
+    // order), and the compiler, which cannot know that `j != i`, need not
+    // store and reload it at every entry
     for i in d0..d1 {
         let adr = c.m_adr[i];
+        let vi = vec[i];
+        let mut ri = res[i];
         for k in 1..c.m_num[i] {
             let j = c.m_col[adr + k];
-            res[i] += m[adr + k] * vec[j];
-            res[j] += m[adr + k] * vec[i];
+            ri += m[adr + k] * vec[j];
+            res[j] += m[adr + k] * vi;
         }
+        res[i] = ri;
     }
 }
 

@@ -28,7 +28,10 @@
 //! # Rows present, states changed
 //! A block's solver works only on the rows present in at least one of its
 //! lanes (listed once per solve in `SolverScratch::rows_on`); the others
-//! hold zeros in every lane, so skipping them changes no bits. During a
+//! hold zeros in every lane, so skipping them changes no bits. Each Newton
+//! iteration narrows that list to the rows present in a lane still
+//! iterating (`SolverScratch::rows_act`): a lane that has stopped is
+//! frozen by the masks, and to the others such a row is absent. During a
 //! solve the Hessian is a function of the rows' states alone (`qM` and
 //! `efc_D` are fixed): after a step in which no moving lane's state
 //! changed, the factor already held is the one a refactorisation would
@@ -38,8 +41,8 @@
 //! The Hessian `M + J' D J` is refactorised after each step where some
 //! state changed instead of MuJoCo's rank-one Cholesky updates, and
 //! factorised as `L'DL` in the sparsity of `qM` (joint-space rows add
-//! nothing outside it) instead of as a dense Cholesky: the same matrix,
-//! different round-off. In `f32`
+//! nothing outside it) instead of as a dense Cholesky, scaling by each
+//! pivot's reciprocal: the same matrix, different round-off. In `f32`
 //! lanes only, the line search also stops where the derivative is below
 //! its own round-off (see [`Real::LS_ROUNDOFF`]): measured on `limits_arm`
 //! with random controls, 7% of the `f32` lanes' line searches spent all 50
@@ -51,7 +54,7 @@ use crate::consts::{Consts, RowKind, MINVAL};
 use crate::data::Block;
 use crate::real::{Mask, Real};
 use crate::simd::{dispatch, Kernel};
-use crate::smooth::{factor_i_range, mul_m_range, solve_ld_range};
+use crate::smooth::{mul_m_range, solve_ld_range};
 
 /// The solver's preallocated scratch (one per block).
 #[derive(Clone, Debug)]
@@ -89,6 +92,9 @@ pub struct SolverScratch<R: Real> {
     /// the same rows grouped by constraint tree (each tree's in its
     /// order), the islands' row lists
     pub rows_isl: Vec<usize>,
+    /// of an island's rows, those present in a lane still iterating (a
+    /// Newton iteration's row list; capacity: every row)
+    pub rows_act: Vec<usize>,
     /// per row, its state at `qacc_smooth` (the warm start's evaluation),
     /// which `efc_state` receives with islands on
     pub state_smooth: Vec<R>,
@@ -115,6 +121,7 @@ impl<R: Real> SolverScratch<R> {
             island: vec![R::Mask::NONE; c.trees.len()],
             rows_on: Vec::with_capacity(nr),
             rows_isl: Vec::with_capacity(nr),
+            rows_act: Vec::with_capacity(nr),
             state_smooth: vec![z; nr],
         }
     }
@@ -326,7 +333,40 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
         j_hess(c, row, &b.efc, r, d, &mut sv.H);
     }
     // lanes outside `mask` keep a valid (if unused) factor
-    factor_i_range(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
+    factor_hessian(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
+}
+
+/// The L'DL factorisation of [`crate::smooth::factor_i_range`] (tree
+/// sparsity, pivots below mjMINVAL raised to it) for the Hessian, with each
+/// row's entries scaled by the pivot's reciprocal (the `diag_inv` entry,
+/// computed once) instead of divided by the pivot: one division per dof
+/// instead of one per entry of `L`, and at most one rounding of difference
+/// per entry (`qLD`, which MuJoCo's own numbers are compared with, keeps
+/// the division).
+#[inline(always)]
+fn factor_hessian<R: Real>(c: &Consts<R>, a: &mut [R], diag_inv: &mut [R], d0: usize, d1: usize) {
+    let minval = R::splat(MINVAL);
+    let one = R::splat(1.0);
+    for k in (d0..d1).rev() {
+        let ak = c.m_adr[k];
+        let nk = c.m_num[k];
+        let dk = a[ak];
+        let dk = dk.select_lt(minval, minval, dk);
+        a[ak] = dk;
+        // final: only the rows of k's descendants (done before) update it
+        let dinv = one / dk;
+        diag_inv[k] = dinv;
+        for t in 1..nk {
+            let i = c.m_col[ak + t];
+            let ai = c.m_adr[i];
+            let tmp = a[ak + t] * dinv;
+            // M(i, j) -= M(k, j) * tmp for j = i and its ancestors
+            for s in 0..nk - t {
+                a[ai + s] -= a[ak + t + s] * tmp;
+            }
+            a[ak + t] = tmp;
+        }
+    }
 }
 
 /// Mgrad = H^-1 grad (lanes in `mask`).
@@ -678,9 +718,17 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
 }
 
 /// mj_solPrimal (Newton) on one island for the lanes in `on`; `qacc` holds
-/// the start (the warm start) and receives the solution.
+/// the start (the warm start) and receives the solution. With
+/// `jaref_ready`, `Jaref` already holds `J qacc - aref` on the island's
+/// rows in the lanes of `on` (the warm start's, see [`fwd_constraint`]).
 #[inline(always)]
-fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R::Mask) {
+fn solve_island<R: Real>(
+    c: &Consts<R>,
+    b: &mut Block<R>,
+    isl: &Island<R>,
+    on: R::Mask,
+    jaref_ready: bool,
+) {
     let z = R::default();
     let half = R::splat(0.5);
     let tol = c.tolerance;
@@ -689,9 +737,11 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
     {
         let sv = &mut b.solver;
         mul_m_range(c, &b.qM, &b.qacc, &mut sv.Ma, d0, d1);
-        for &r in isl.rows {
-            let row = &c.rows[r];
-            sv.Jaref[r] = j_dot(row, &b.efc, r, &b.qacc) - b.efc.aref[r];
+        if !jaref_ready {
+            for &r in isl.rows {
+                let row = &c.rows[r];
+                sv.Jaref[r] = j_dot(row, &b.efc, r, &b.qacc) - b.efc.aref[r];
+            }
         }
     }
     update_constraint(c, b, isl, on);
@@ -716,9 +766,32 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
     for i in d0..d1 {
         b.solver.search[i] = -b.solver.Mgrad[i];
     }
+    // Each iteration works on the island's rows present in a lane still
+    // iterating: a row present only in lanes that have stopped is frozen
+    // there by the masks, and adds `+0` to the others (as a row absent
+    // from every lane does, see the module doc), so skipping it changes
+    // no lane's bits. The list is rebuilt when a lane stops.
+    let mut rows_act = std::mem::take(&mut b.solver.rows_act);
+    let mut act_bits = None;
     let mut iter = 0;
     while (on & !done).any() && iter < c.iterations {
         let act = on & !done;
+        if act_bits != Some(act.bits()) {
+            act_bits = Some(act.bits());
+            rows_act.clear();
+            rows_act.extend(
+                isl.rows
+                    .iter()
+                    .copied()
+                    .filter(|&r| (b.efc.present[r] & act).any()),
+            );
+        }
+        let isl = &Island {
+            d0,
+            d1,
+            rows: &rows_act,
+            scale: isl.scale,
+        };
         let (alpha, ls_impr) = line_search(c, b, isl, act);
         // no improvement: done
         let stop = act & alpha.eq_mask(z);
@@ -764,6 +837,7 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
             b.solver.search[i] = R::blend(cont, -b.solver.Mgrad[i], b.solver.search[i]);
         }
     }
+    b.solver.rows_act = rows_act;
 }
 
 /// The constraint cost of `jar` over `rows` (those present in some lane;
@@ -860,9 +934,17 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     rows_on.extend((0..c.rows.len()).filter(|&r| b.efc.present[r].any()));
     // warm start: the better of qacc_warmstart and qacc_smooth
     if c.warmstart {
-        let mut cost_w = constraint_cost(c, b, &rows_on, None, |r| {
-            j_dot(&c.rows[r], &b.efc, r, &b.qacc_warmstart) - b.efc.aref[r]
-        });
+        // J qacc - aref at both starts: at qacc_warmstart in `Jaref`, at
+        // qacc_smooth in `Jv` (the solver's scratch, set before it is read)
+        {
+            let sv = &mut b.solver;
+            for &r in &rows_on {
+                let (row, aref) = (&c.rows[r], b.efc.aref[r]);
+                sv.Jaref[r] = j_dot(row, &b.efc, r, &b.qacc_warmstart) - aref;
+                sv.Jv[r] = j_dot(row, &b.efc, r, &b.qacc_smooth) - aref;
+            }
+        }
+        let mut cost_w = constraint_cost(c, b, &rows_on, None, |r| b.solver.Jaref[r]);
         {
             let sv = &mut b.solver;
             mul_m_range(c, &b.qM, &b.qacc_warmstart, &mut sv.Ma, 0, nv);
@@ -872,13 +954,20 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 * (b.solver.Ma[i] - b.qfrc_smooth[i])
                 * (b.qacc_warmstart[i] - b.qacc_smooth[i]);
         }
-        let cost_s = constraint_cost(c, b, &rows_on, Some(&mut state_smooth), |r| {
-            j_dot(&c.rows[r], &b.efc, r, &b.qacc_smooth) - b.efc.aref[r]
-        });
+        let jar_s = std::mem::take(&mut b.solver.Jv);
+        let cost_s = constraint_cost(c, b, &rows_on, Some(&mut state_smooth), |r| jar_s[r]);
         let use_smooth = cost_w.gt_mask(cost_s) | !any;
         for i in 0..nv {
             b.qacc[i] = R::blend(use_smooth, b.qacc_smooth[i], b.qacc_warmstart[i]);
         }
+        // the solver's start `J qacc - aref`, lane by lane the same
+        // arithmetic on the start it picked (in a lane outside a row's
+        // island, below, the row is absent and its value unused)
+        for &r in &rows_on {
+            let sv = &mut b.solver;
+            sv.Jaref[r] = R::blend(use_smooth, jar_s[r], sv.Jaref[r]);
+        }
+        b.solver.Jv = jar_s;
     } else {
         b.qacc.copy_from_slice(&b.qacc_smooth);
     }
@@ -925,7 +1014,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 rows,
                 scale: R::splat(1.0) / tr,
             };
-            solve_island(c, b, &isl, on);
+            solve_island(c, b, &isl, on, c.warmstart);
         }
         // MuJoCo's island solver copies the forces back to efc_force but
         // not the states: efc_state keeps what the warm start's last
@@ -943,7 +1032,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
             rows: &rows_on,
             scale: c.solver_scale,
         };
-        solve_island(c, b, &isl, any);
+        solve_island(c, b, &isl, any, c.warmstart);
     }
     b.solver.rows_on = rows_on;
     b.solver.state_smooth = state_smooth;
