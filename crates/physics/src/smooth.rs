@@ -292,13 +292,17 @@ pub fn make_m<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
 /// mjMINVAL are raised to mjMINVAL, as MuJoCo does.
 #[inline(always)]
 pub fn factor_i<R: Real>(c: &Consts<R>, a: &mut [R], diag_inv: &mut [R]) {
-    factor_i_range(c, a, diag_inv, 0, c.nv);
+    factor_i_range::<R, false>(c, a, diag_inv, 0, c.nv);
 }
 
 /// [`factor_i`] on the dofs `d0..d1` only (a block of the tree-sparse
-/// matrix closed under ancestors, e.g. one kinematic tree).
+/// matrix closed under ancestors, e.g. one kinematic tree). With `RECIP`,
+/// each row of `L` is scaled by the pivot's reciprocal (its `diag_inv`
+/// entry) instead of divided by the pivot (MuJoCo's way): one division
+/// per dof instead of one per entry, at most one rounding of difference
+/// per entry (the solver's Hessian; `qLD` keeps MuJoCo's division).
 #[inline(always)]
-pub fn factor_i_range<R: Real>(
+pub fn factor_i_range<R: Real, const RECIP: bool>(
     c: &Consts<R>,
     a: &mut [R],
     diag_inv: &mut [R],
@@ -306,28 +310,32 @@ pub fn factor_i_range<R: Real>(
     d1: usize,
 ) {
     let minval = R::splat(MINVAL);
+    let one = R::splat(1.0);
     for k in (d0..d1).rev() {
         let ak = c.m_adr[k];
         let nk = c.m_num[k];
         let dk = a[ak];
         let dk = dk.select_lt(minval, minval, dk);
         a[ak] = dk;
+        // final: only the rows of k's descendants (done before) update it
+        let dinv = one / dk;
+        diag_inv[k] = dinv;
         // row k's entries: (k, chain[1]), (k, chain[2]), ... ; the row of
         // chain[t] holds chain[t..] of the same chain
         for t in 1..nk {
             let i = c.m_col[ak + t];
             let ai = c.m_adr[i];
-            let tmp = a[ak + t] / dk;
+            let tmp = if RECIP {
+                a[ak + t] * dinv
+            } else {
+                a[ak + t] / dk
+            };
             // M(i, j) -= M(k, j) * tmp for j = i and its ancestors
             for s in 0..nk - t {
                 a[ai + s] -= a[ak + t + s] * tmp;
             }
             a[ak + t] = tmp;
         }
-    }
-    let one = R::splat(1.0);
-    for i in d0..d1 {
-        diag_inv[i] = one / a[c.m_adr[i]];
     }
 }
 

@@ -54,7 +54,7 @@ use crate::consts::{Consts, RowKind, MINVAL};
 use crate::data::Block;
 use crate::real::{Mask, Real};
 use crate::simd::{dispatch, Kernel};
-use crate::smooth::{mul_m_range, solve_ld_range};
+use crate::smooth::{factor_i_range, mul_m_range, solve_ld_range};
 
 /// The solver's preallocated scratch (one per block).
 #[derive(Clone, Debug)]
@@ -333,40 +333,8 @@ fn make_hessian<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, mask:
         j_hess(c, row, &b.efc, r, d, &mut sv.H);
     }
     // lanes outside `mask` keep a valid (if unused) factor
-    factor_hessian(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
-}
-
-/// The L'DL factorisation of [`crate::smooth::factor_i_range`] (tree
-/// sparsity, pivots below mjMINVAL raised to it) for the Hessian, with each
-/// row's entries scaled by the pivot's reciprocal (the `diag_inv` entry,
-/// computed once) instead of divided by the pivot: one division per dof
-/// instead of one per entry of `L`, and at most one rounding of difference
-/// per entry (`qLD`, which MuJoCo's own numbers are compared with, keeps
-/// the division).
-#[inline(always)]
-fn factor_hessian<R: Real>(c: &Consts<R>, a: &mut [R], diag_inv: &mut [R], d0: usize, d1: usize) {
-    let minval = R::splat(MINVAL);
-    let one = R::splat(1.0);
-    for k in (d0..d1).rev() {
-        let ak = c.m_adr[k];
-        let nk = c.m_num[k];
-        let dk = a[ak];
-        let dk = dk.select_lt(minval, minval, dk);
-        a[ak] = dk;
-        // final: only the rows of k's descendants (done before) update it
-        let dinv = one / dk;
-        diag_inv[k] = dinv;
-        for t in 1..nk {
-            let i = c.m_col[ak + t];
-            let ai = c.m_adr[i];
-            let tmp = a[ak + t] * dinv;
-            // M(i, j) -= M(k, j) * tmp for j = i and its ancestors
-            for s in 0..nk - t {
-                a[ai + s] -= a[ak + t + s] * tmp;
-            }
-            a[ak + t] = tmp;
-        }
-    }
+    // (scaling by the pivots' reciprocals, see `factor_i_range`)
+    factor_i_range::<R, true>(c, &mut sv.H, &mut sv.Hdiaginv, isl.d0, isl.d1);
 }
 
 /// Mgrad = H^-1 grad (lanes in `mask`).
@@ -718,17 +686,11 @@ fn line_search<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R:
 }
 
 /// mj_solPrimal (Newton) on one island for the lanes in `on`; `qacc` holds
-/// the start (the warm start) and receives the solution. With
-/// `jaref_ready`, `Jaref` already holds `J qacc - aref` on the island's
-/// rows in the lanes of `on` (the warm start's, see [`fwd_constraint`]).
+/// the start (the warm start) and receives the solution. With the warm
+/// start on, `Jaref` already holds `J qacc - aref` on the island's rows in
+/// the lanes of `on` (the warm start's, see [`fwd_constraint`]).
 #[inline(always)]
-fn solve_island<R: Real>(
-    c: &Consts<R>,
-    b: &mut Block<R>,
-    isl: &Island<R>,
-    on: R::Mask,
-    jaref_ready: bool,
-) {
+fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R::Mask) {
     let z = R::default();
     let half = R::splat(0.5);
     let tol = c.tolerance;
@@ -737,7 +699,7 @@ fn solve_island<R: Real>(
     {
         let sv = &mut b.solver;
         mul_m_range(c, &b.qM, &b.qacc, &mut sv.Ma, d0, d1);
-        if !jaref_ready {
+        if !c.warmstart {
             for &r in isl.rows {
                 let row = &c.rows[r];
                 sv.Jaref[r] = j_dot(row, &b.efc, r, &b.qacc) - b.efc.aref[r];
@@ -1014,7 +976,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
                 rows,
                 scale: R::splat(1.0) / tr,
             };
-            solve_island(c, b, &isl, on, c.warmstart);
+            solve_island(c, b, &isl, on);
         }
         // MuJoCo's island solver copies the forces back to efc_force but
         // not the states: efc_state keeps what the warm start's last
@@ -1032,7 +994,7 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
             rows: &rows_on,
             scale: c.solver_scale,
         };
-        solve_island(c, b, &isl, any, c.warmstart);
+        solve_island(c, b, &isl, any);
     }
     b.solver.rows_on = rows_on;
     b.solver.state_smooth = state_smooth;
