@@ -390,8 +390,9 @@ pub fn j_hess<R: Real>(c: &Consts<R>, row: &RowC<R>, e: &Efc<R>, r: usize, d: R,
             for (i, &di) in row.chain.iter().enumerate() {
                 let adr = c.m_adr[di];
                 let jd = j[i] * d;
-                for k in 0..=i {
-                    h[adr + i - k] += jd * j[k];
+                // entry adr + i - k with j[k], k = 0..=i
+                for (hk, &jk) in h[adr..=adr + i].iter_mut().rev().zip(&j[..=i]) {
+                    *hk += jd * jk;
                 }
             }
         }

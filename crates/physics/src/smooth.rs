@@ -314,9 +314,13 @@ pub fn factor_i_range<R: Real, const RECIP: bool>(
     for k in (d0..d1).rev() {
         let ak = c.m_adr[k];
         let nk = c.m_num[k];
-        let dk = a[ak];
+        // the rows of k's ancestors lie before row k (rows in dof order,
+        // an ancestor's dof below its descendants'): two disjoint slices
+        let (before, rest) = a.split_at_mut(ak);
+        let row_k = &mut rest[..nk];
+        let dk = row_k[0];
         let dk = dk.select_lt(minval, minval, dk);
-        a[ak] = dk;
+        row_k[0] = dk;
         // final: only the rows of k's descendants (done before) update it
         let dinv = one / dk;
         diag_inv[k] = dinv;
@@ -326,15 +330,15 @@ pub fn factor_i_range<R: Real, const RECIP: bool>(
             let i = c.m_col[ak + t];
             let ai = c.m_adr[i];
             let tmp = if RECIP {
-                a[ak + t] * dinv
+                row_k[t] * dinv
             } else {
-                a[ak + t] / dk
+                row_k[t] / dk
             };
             // M(i, j) -= M(k, j) * tmp for j = i and its ancestors
-            for s in 0..nk - t {
-                a[ai + s] -= a[ak + t + s] * tmp;
+            for (x, &y) in before[ai..ai + nk - t].iter_mut().zip(&row_k[t..]) {
+                *x -= y * tmp;
             }
-            a[ak + t] = tmp;
+            row_k[t] = tmp;
         }
     }
 }
@@ -359,9 +363,9 @@ pub fn solve_ld_range<R: Real>(
     // x <- L^-T x
     for i in (d0..d1).rev() {
         let xi = x[i];
-        let adr = c.m_adr[i];
-        for k in 1..c.m_num[i] {
-            x[c.m_col[adr + k]] -= ld[adr + k] * xi;
+        let (a0, a1) = (c.m_adr[i] + 1, c.m_adr[i] + c.m_num[i]);
+        for (&j, &l) in c.m_col[a0..a1].iter().zip(&ld[a0..a1]) {
+            x[j] -= l * xi;
         }
     }
     // x <- D^-1 x
@@ -371,9 +375,9 @@ pub fn solve_ld_range<R: Real>(
     // x <- L^-1 x
     for i in d0..d1 {
         let mut xi = x[i];
-        let adr = c.m_adr[i];
-        for k in 1..c.m_num[i] {
-            xi -= ld[adr + k] * x[c.m_col[adr + k]];
+        let (a0, a1) = (c.m_adr[i] + 1, c.m_adr[i] + c.m_num[i]);
+        for (&j, &l) in c.m_col[a0..a1].iter().zip(&ld[a0..a1]) {
+            xi -= l * x[j];
         }
         x[i] = xi;
     }
@@ -398,13 +402,12 @@ pub fn mul_m_range<R: Real>(
     // order), and the compiler, which cannot know that `j != i`, need not
     // store and reload it at every entry
     for i in d0..d1 {
-        let adr = c.m_adr[i];
+        let (a0, a1) = (c.m_adr[i] + 1, c.m_adr[i] + c.m_num[i]);
         let vi = vec[i];
         let mut ri = res[i];
-        for k in 1..c.m_num[i] {
-            let j = c.m_col[adr + k];
-            ri += m[adr + k] * vec[j];
-            res[j] += m[adr + k] * vi;
+        for (&j, &mk) in c.m_col[a0..a1].iter().zip(&m[a0..a1]) {
+            ri += mk * vec[j];
+            res[j] += mk * vi;
         }
         res[i] = ri;
     }

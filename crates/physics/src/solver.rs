@@ -732,21 +732,28 @@ fn solve_island<R: Real>(c: &Consts<R>, b: &mut Block<R>, isl: &Island<R>, on: R
     // iterating: a row present only in lanes that have stopped is frozen
     // there by the masks, and adds `+0` to the others (as a row absent
     // from every lane does, see the module doc), so skipping it changes
-    // no lane's bits. The list is rebuilt when a lane stops.
+    // no lane's bits. The list is filtered again when a lane stops.
     let mut rows_act = std::mem::take(&mut b.solver.rows_act);
     let mut act_bits = None;
     let mut iter = 0;
     while (on & !done).any() && iter < c.iterations {
         let act = on & !done;
         if act_bits != Some(act.bits()) {
+            let present = &b.efc.present;
+            if act_bits.is_none() {
+                rows_act.clear();
+                rows_act.extend(
+                    isl.rows
+                        .iter()
+                        .copied()
+                        .filter(|&r| (present[r] & act).any()),
+                );
+            } else {
+                // lanes only stop: the rows of the lanes left are among
+                // the last list's, in the same order
+                rows_act.retain(|&r| (present[r] & act).any());
+            }
             act_bits = Some(act.bits());
-            rows_act.clear();
-            rows_act.extend(
-                isl.rows
-                    .iter()
-                    .copied()
-                    .filter(|&r| (b.efc.present[r] & act).any()),
-            );
         }
         let isl = &Island {
             d0,
@@ -935,12 +942,12 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
     }
     if c.islands {
         // dofs outside every island (per lane): qacc_smooth
-        for (t, tree) in c.trees.iter().enumerate() {
-            let m = tree
-                .rows
-                .iter()
-                .fold(R::Mask::NONE, |m, &r| m | b.efc.present[r]);
-            b.solver.island[t] = m;
+        // a tree's lanes: the OR of its rows' presence (a row absent from
+        // every lane, not in `rows_on`, adds none)
+        b.solver.island.fill(R::Mask::NONE);
+        for &r in &rows_on {
+            let t = c.rows[r].tree;
+            b.solver.island[t] |= b.efc.present[r];
         }
         for i in 0..nv {
             let t = c.dof_tree[i];
@@ -951,21 +958,21 @@ fn fwd_constraint_impl<R: Real>(c: &Consts<R>, b: &mut Block<R>) {
             };
             b.qacc[i] = R::blend(m, b.qacc[i], b.qacc_smooth[i]);
         }
-        // each island's rows: its tree's rows present in some lane
+        // each island's rows: its tree's rows present in some lane, those
+        // of `rows_on` in the tree (all of them where there is one tree)
         let mut rows_isl = std::mem::take(&mut b.solver.rows_isl);
         for (t, tree) in c.trees.iter().enumerate() {
             let on = b.solver.island[t];
             if on.none() {
                 continue;
             }
-            rows_isl.clear();
-            rows_isl.extend(
-                tree.rows
-                    .iter()
-                    .copied()
-                    .filter(|&r| b.efc.present[r].any()),
-            );
-            let rows = &rows_isl[..];
+            let rows = if c.trees.len() == 1 {
+                &rows_on[..]
+            } else {
+                rows_isl.clear();
+                rows_isl.extend(rows_on.iter().copied().filter(|&r| c.rows[r].tree == t));
+                &rows_isl[..]
+            };
             let mut tr = z;
             for i in tree.dof0..tree.dof1 {
                 tr += b.qM[c.m_adr[i]];
